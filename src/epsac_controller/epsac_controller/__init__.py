@@ -1,0 +1,1 @@
+"""MIMO EPSAC predictive control (solidary / selfish, clipping / constrained QP with OSQP)."""
