@@ -1,3 +1,43 @@
-"""Nonlinear 2-DOF helicopter plant (paper eqs 13-14, Table I): model, trim, linearisation
-and the simulator node.
+"""Nonlinear 2-DOF helicopter plant of the paper, eqs (13)-(14).
+
+The core (this package's modules, numpy/scipy only, no middleware):
+
+- :mod:`heli_sim.paper`: the paper's printed numbers, the single source of them;
+- :mod:`heli_sim.params`: :class:`HeliParams` and the named sets ``table_i`` and
+  ``identified`` (:func:`parameter_set`);
+- :mod:`heli_sim.model`: :func:`dynamics` of eqs (13)-(14), :func:`trim`,
+  :func:`linearize` and :class:`LinearModel`;
+- :mod:`heli_sim.integrator`: the fixed-step RK4 with zero-order-hold inputs;
+- :mod:`heli_sim.plant`: :class:`HeliPlant` (saturation, end stops, quantisation, noise)
+  and :class:`PlantConfig`.
+
+Model, parameters and the numbers quoted about them: ``docs/model.md``.
 """
+
+from heli_sim.model import (
+    Eq15Coefficients,
+    LinearModel,
+    TransferMatrix,
+    dynamics,
+    jacobians,
+    linearize,
+    trim,
+)
+from heli_sim.params import PARAMETER_SETS, HeliParams, identified_from_eq15, parameter_set
+from heli_sim.plant import HeliPlant, PlantConfig
+
+__all__ = [
+    "PARAMETER_SETS",
+    "Eq15Coefficients",
+    "HeliParams",
+    "HeliPlant",
+    "LinearModel",
+    "PlantConfig",
+    "TransferMatrix",
+    "dynamics",
+    "identified_from_eq15",
+    "jacobians",
+    "linearize",
+    "parameter_set",
+    "trim",
+]

@@ -1,0 +1,296 @@
+"""The sampled plant: saturation, ZOH integration, end stops and measurement.
+
+:class:`HeliPlant` advances eqs (13)-(14) one sample ``Ts`` at a time with the inputs
+held (zero-order hold), after saturating the voltages to the actuator range. Optional,
+all off by default: pitch end stops, encoder quantisation and Gaussian measurement
+noise (seeded, reproducible). The model of each is documented in ``docs/model.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from heli_sim import paper
+from heli_sim.integrator import make_rk4_step
+from heli_sim.params import HeliParams
+
+__all__ = ["DEFAULT_SUBSTEPS", "HeliPlant", "PlantConfig"]
+
+FloatArray = NDArray[np.float64]
+
+#: RK4 steps per sample by default: meets 1e-6 rad over 10 s against ``solve_ivp``
+#: (``test/core/heli_sim/test_integrator.py``) at the lowest cost measured by
+#: ``benchmarks/bench_plant.py``.
+DEFAULT_SUBSTEPS = 2
+
+
+def _pair(name: str, value: object) -> tuple[float, float]:
+    """``value`` as a pair of finite floats, or ``ValueError`` naming ``name``."""
+    try:
+        items = tuple(value)  # type: ignore[arg-type]
+    except TypeError:
+        raise ValueError(f"{name}: expected a pair of numbers, got {value!r}") from None
+    if len(items) != 2:
+        raise ValueError(f"{name}: expected a pair of numbers, got {len(items)} values")
+    out = []
+    for item in items:
+        if isinstance(item, bool):
+            raise ValueError(f"{name}: expected numbers, got a bool ({item!r})")
+        try:
+            number = float(item)
+        except (TypeError, ValueError):
+            raise ValueError(f"{name}: expected numbers, got {item!r}") from None
+        if not math.isfinite(number):
+            raise ValueError(f"{name}: must be finite, got {number!r}")
+        out.append(number)
+    return out[0], out[1]
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Sampling, actuator and sensor configuration of :class:`HeliPlant`.
+
+    Attributes:
+        Ts: Sample time, s (> 0). Inputs are held over each sample.
+        v_min: Lower voltage limits ``(V_mp, V_my)``, V.
+        v_max: Upper voltage limits ``(V_mp, V_my)``, V; each ``>= v_min``.
+        pitch_limits: Pitch end stops ``(θ_min, θ_max)`` in rad (``θ_min < θ_max``), or
+            ``None`` for none.
+        encoder_resolution: Encoder step ``(pitch, yaw)`` in rad/count (> 0), or ``None``
+            for exact angles.
+        noise_std: Standard deviation ``(pitch, yaw)`` of additive Gaussian measurement
+            noise in rad (>= 0), or ``None`` for none.
+        seed: Seed of the noise generator (``numpy.random.default_rng``), or ``None``.
+        substeps: RK4 steps per sample (>= 1).
+    """
+
+    Ts: float = paper.TS
+    v_min: tuple[float, float] = paper.V_MIN
+    v_max: tuple[float, float] = paper.V_MAX
+    pitch_limits: tuple[float, float] | None = None
+    encoder_resolution: tuple[float, float] | None = None
+    noise_std: tuple[float, float] | None = None
+    seed: int | None = None
+    substeps: int = DEFAULT_SUBSTEPS
+
+    def __post_init__(self) -> None:
+        ts = self.Ts
+        if isinstance(ts, bool):
+            raise ValueError(f"Ts: expected a number, got {ts!r}")
+        try:
+            ts = float(ts)
+        except (TypeError, ValueError):
+            raise ValueError(f"Ts: expected a number, got {ts!r}") from None
+        if not (math.isfinite(ts) and ts > 0.0):
+            raise ValueError(f"Ts: must be finite and > 0 s, got {ts!r}")
+        v_min = _pair("v_min", self.v_min)
+        v_max = _pair("v_max", self.v_max)
+        for i, axis in enumerate(("V_mp", "V_my")):
+            if v_max[i] < v_min[i]:
+                raise ValueError(
+                    f"v_max: {axis} upper limit {v_max[i]} V is below v_min {v_min[i]} V"
+                )
+        pitch_limits = None
+        if self.pitch_limits is not None:
+            pitch_limits = _pair("pitch_limits", self.pitch_limits)
+            if not pitch_limits[0] < pitch_limits[1]:
+                raise ValueError(
+                    f"pitch_limits: lower stop must be below upper stop, got {pitch_limits}"
+                )
+        resolution = None
+        if self.encoder_resolution is not None:
+            resolution = _pair("encoder_resolution", self.encoder_resolution)
+            if not min(resolution) > 0.0:
+                raise ValueError(f"encoder_resolution: must be > 0 rad/count, got {resolution}")
+        noise = None
+        if self.noise_std is not None:
+            noise = _pair("noise_std", self.noise_std)
+            if not min(noise) >= 0.0:
+                raise ValueError(f"noise_std: must be >= 0 rad, got {noise}")
+        seed = self.seed
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)
+                                 or seed < 0):
+            raise ValueError(f"seed: expected a non-negative integer or None, got {seed!r}")
+        substeps = self.substeps
+        if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer) or substeps < 1:
+            raise ValueError(f"substeps: expected an integer >= 1, got {substeps!r}")
+        for name, value in (
+            ("Ts", ts),
+            ("v_min", v_min),
+            ("v_max", v_max),
+            ("pitch_limits", pitch_limits),
+            ("encoder_resolution", resolution),
+            ("noise_std", noise),
+            ("seed", None if seed is None else int(seed)),
+            ("substeps", int(substeps)),
+        ):
+            object.__setattr__(self, name, value)
+
+    def replace(self, **changes: object) -> PlantConfig:
+        """A validated copy with ``changes``; an unknown field is refused by name."""
+        names = {f.name for f in fields(self)}
+        for name in changes:
+            if name not in names:
+                raise ValueError(f"{name}: unknown plant configuration field")
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        values.update(changes)
+        return PlantConfig(**values)  # type: ignore[arg-type]
+
+
+class HeliPlant:
+    """The nonlinear 2-DOF helicopter, sampled at ``config.Ts`` with ZOH inputs.
+
+    Args:
+        params: Physical parameters (e.g. ``parameter_set("table_i")``).
+        config: Sampling, actuator and sensor configuration.
+        x0: Initial state ``[θ, ψ, θ̇, ψ̇]``, default rest at zero.
+
+    Example:
+        >>> from heli_sim import HeliPlant, parameter_set, trim
+        >>> p = parameter_set("identified")
+        >>> plant = HeliPlant(p)
+        >>> x = plant.step(trim(p))          # one 10 ms step at the trim: stays at rest
+    """
+
+    def __init__(
+        self,
+        params: HeliParams,
+        config: PlantConfig | None = None,
+        x0: ArrayLike | None = None,
+    ) -> None:
+        if not isinstance(params, HeliParams):
+            raise TypeError(f"params: expected HeliParams, got {type(params).__name__}")
+        config = PlantConfig() if config is None else config
+        if not isinstance(config, PlantConfig):
+            raise TypeError(f"config: expected PlantConfig, got {type(config).__name__}")
+        self._params = params
+        self._config = config
+        self._step = make_rk4_step(params, config.Ts, config.substeps, config.pitch_limits)
+        self._vmin0, self._vmin1 = config.v_min
+        self._vmax0, self._vmax1 = config.v_max
+        self._ts = config.Ts
+        self._x = (0.0, 0.0, 0.0, 0.0)
+        self._k = 0
+        self._applied = (0.0, 0.0)
+        self._rng = np.random.default_rng(config.seed)
+        self.reset(x0)
+
+    @property
+    def params(self) -> HeliParams:
+        """The physical parameters."""
+        return self._params
+
+    @property
+    def config(self) -> PlantConfig:
+        """The sampling, actuator and sensor configuration."""
+        return self._config
+
+    @property
+    def state(self) -> FloatArray:
+        """A copy of the true state ``[θ, ψ, θ̇, ψ̇]``."""
+        return np.array(self._x)
+
+    @property
+    def t(self) -> float:
+        """Simulation time ``k · Ts`` in s."""
+        return self._k * self._ts
+
+    @property
+    def k(self) -> int:
+        """Number of steps taken since the last reset."""
+        return self._k
+
+    @property
+    def applied(self) -> FloatArray:
+        """The saturated voltages ``[V_mp, V_my]`` applied during the last step."""
+        return np.array(self._applied)
+
+    def reset(self, x0: ArrayLike | None = None) -> None:
+        """Set the state to ``x0`` (default rest at zero) and the time to 0.
+
+        The noise generator is not reseeded (a new run continues the noise stream);
+        build a new plant to replay the same noise.
+        """
+        if x0 is None:
+            x = (0.0, 0.0, 0.0, 0.0)
+        else:
+            arr = np.asarray(x0, dtype=float)
+            if arr.shape != (4,):
+                raise ValueError(f"x0: expected shape (4,), got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"x0: must be finite, got {arr.tolist()}")
+            lim = self._config.pitch_limits
+            if lim is not None and not lim[0] <= arr[0] <= lim[1]:
+                raise ValueError(f"x0: pitch {arr[0]} rad is outside pitch_limits {lim}")
+            x = (float(arr[0]), float(arr[1]), float(arr[2]), float(arr[3]))
+        self._x = x
+        self._k = 0
+        self._applied = (0.0, 0.0)
+
+    def saturate(self, v: ArrayLike) -> FloatArray:
+        """``v`` clipped to ``[v_min, v_max]`` (does not step)."""
+        return np.clip(np.asarray(v, dtype=float), self._config.v_min, self._config.v_max)
+
+    def step(self, v: ArrayLike, tau: ArrayLike = (0.0, 0.0)) -> FloatArray:
+        """Advance one sample with voltages ``v`` and disturbance torques ``tau`` held.
+
+        ``v`` is saturated to ``[v_min, v_max]`` first (the result is :attr:`applied`).
+        A non-finite or ill-shaped ``v`` or ``tau`` raises ``ValueError`` and leaves the
+        plant unchanged.
+
+        Returns:
+            The new true state (a copy).
+        """
+        try:
+            v0, v1 = v  # type: ignore[misc]
+            t0, t1 = tau  # type: ignore[misc]
+            v0 = float(v0)
+            v1 = float(v1)
+            t0 = float(t0)
+            t1 = float(t1)
+        except (TypeError, ValueError):
+            self._check_inputs(v, tau)
+            raise
+        if not (math.isfinite(v0 + v1) and math.isfinite(t0 + t1)):
+            self._check_inputs(v, tau)
+        # Saturation (NaN-free here).
+        v0 = self._vmin0 if v0 < self._vmin0 else self._vmax0 if v0 > self._vmax0 else v0
+        v1 = self._vmin1 if v1 < self._vmin1 else self._vmax1 if v1 > self._vmax1 else v1
+        x = self._step(*self._x, v0, v1, t0, t1)
+        self._x = x
+        self._applied = (v0, v1)
+        self._k += 1
+        return np.array(x)
+
+    @staticmethod
+    def _check_inputs(v: ArrayLike, tau: ArrayLike) -> None:
+        """Raise a ``ValueError`` naming the bad input (the slow path of :meth:`step`)."""
+        for name, value in (("v", v), ("tau", tau)):
+            try:
+                arr = np.asarray(value, dtype=float)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name}: expected two numbers, got {value!r}") from None
+            if arr.shape != (2,):
+                raise ValueError(f"{name}: expected shape (2,), got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"{name}: must be finite, got {arr.tolist()}")
+
+    def measure(self) -> FloatArray:
+        """Measured ``[θ, ψ]``: true angles, quantised then noisy if so configured.
+
+        Quantisation rounds to the nearest encoder count, ``q · round(angle / q)``;
+        noise is drawn from the plant's seeded generator on every call.
+        """
+        y = np.array(self._x[:2])
+        res = self._config.encoder_resolution
+        if res is not None:
+            q = np.asarray(res)
+            y = q * np.round(y / q)
+        std = self._config.noise_std
+        if std is not None:
+            y = y + self._rng.normal(0.0, 1.0, 2) * np.asarray(std)
+        return y
