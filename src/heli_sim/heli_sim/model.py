@@ -119,7 +119,8 @@ def jacobians(
     e = np.zeros((4, 2))
     e[2, 0] = 1.0 / jp
     e[3, 1] = 1.0 / jy
-    return a, b, e
+    # ``+ 0.0`` turns the signed zeros of products with zero rates into plain zeros.
+    return a + 0.0, b + 0.0, e
 
 
 def trim(params: HeliParams, theta: float = 0.0, psi: float = 0.0) -> FloatArray:
@@ -207,7 +208,10 @@ class LinearModel:
             raise ValueError("A, B, C, D: not the mechanical structure of eqs (13)-(14)")
         k, d, m = a[2:, :2], a[2:, 2:], b[2:]
         # P(s) entries as polynomials [s², s, 1].
-        p = [[np.array([float(i == j), -d[i, j], -k[i, j]]) for j in range(2)] for i in range(2)]
+        p = [
+            [np.array([float(i == j), -d[i, j], -k[i, j]]) + 0.0 for j in range(2)]
+            for i in range(2)
+        ]
         decoupled = bool(
             abs(k[0, 1]) <= atol and abs(k[1, 0]) <= atol
             and abs(d[0, 1]) <= atol and abs(d[1, 0]) <= atol
@@ -218,11 +222,21 @@ class LinearModel:
         else:
             det = np.polysub(np.polymul(p[0][0], p[1][1]), np.polymul(p[0][1], p[1][0]))
             adj = [[p[1][1], -p[0][1]], [-p[1][0], p[0][0]]]
-            num = tuple(
-                tuple(np.polyadd(adj[i][0] * m[0, j], adj[i][1] * m[1, j]) for j in range(2))
-                for i in range(2)
-            )
-            den = tuple(tuple(det.copy() for _ in range(2)) for _ in range(2))
+            num_rows, den_rows = [], []
+            for i in range(2):
+                num_row, den_row = [], []
+                for j in range(2):
+                    n_ij = np.polyadd(adj[i][0] * m[0, j], adj[i][1] * m[1, j]) + 0.0
+                    d_ij = det + 0.0
+                    # Cancel the exact common factors s (yaw ψ never enters the forces,
+                    # so det P(s) and often the numerator have zero constant terms).
+                    while len(n_ij) > 1 and n_ij[-1] == 0.0 and d_ij[-1] == 0.0:
+                        n_ij, d_ij = n_ij[:-1], d_ij[:-1]
+                    num_row.append(n_ij)
+                    den_row.append(d_ij)
+                num_rows.append(tuple(num_row))
+                den_rows.append(tuple(den_row))
+            num, den = tuple(num_rows), tuple(den_rows)
         return TransferMatrix(num=num, den=den, decoupled=decoupled)  # type: ignore[arg-type]
 
     def eq15_coefficients(self, rtol: float = 1e-9) -> Eq15Coefficients:

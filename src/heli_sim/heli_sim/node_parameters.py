@@ -1,0 +1,98 @@
+"""The simulator node's ROS parameters (``config/heli_sim.yaml``) mapped to the core.
+
+ROS 2 parameters cannot be ``None``, so each optional feature of :class:`PlantConfig`
+is an ``*_enabled`` flag next to its values. This module is pure (no middleware): the
+node declares these parameters and calls :func:`plant_from_parameters` to build, or
+rebuild, the plant; a refused value raises ``ValueError`` naming the parameter and
+nothing is built.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from heli_sim import paper
+from heli_sim.params import HeliParams, parameter_set
+from heli_sim.plant import DEFAULT_SUBSTEPS, PlantConfig
+
+__all__ = ["DEFAULT_PARAMETERS", "plant_from_parameters"]
+
+#: Defaults of every node parameter (the values of ``config/heli_sim.yaml``).
+DEFAULT_PARAMETERS: Mapping[str, Any] = MappingProxyType(
+    {
+        "parameter_set": "identified",
+        "Ts": paper.TS,
+        "substeps": DEFAULT_SUBSTEPS,
+        "v_min": list(paper.V_MIN),
+        "v_max": list(paper.V_MAX),
+        "initial_state": [0.0, 0.0, 0.0, 0.0],
+        "pitch_limits_enabled": False,
+        "pitch_limits": [-0.7, 0.7],
+        "quantisation_enabled": False,
+        "encoder_resolution": [2.0 * math.pi / 4096, 2.0 * math.pi / 8192],
+        "noise_enabled": False,
+        "noise_std": [0.001, 0.001],
+        "seed": 0,
+    }
+)
+
+
+def _flag(name: str, value: object) -> bool:
+    if not isinstance(value, bool | np.bool_):
+        raise ValueError(f"{name}: expected true or false, got {value!r}")
+    return bool(value)
+
+
+def plant_from_parameters(
+    values: Mapping[str, Any],
+) -> tuple[str, HeliParams, PlantConfig, np.ndarray]:
+    """Validate node parameters and build ``(set name, params, config, initial state)``.
+
+    Missing parameters take :data:`DEFAULT_PARAMETERS`; an unknown one is refused.
+
+    Raises:
+        ValueError: naming the first refused parameter and why.
+    """
+    unknown = sorted(set(values) - set(DEFAULT_PARAMETERS))
+    if unknown:
+        raise ValueError(f"{unknown[0]}: unknown heli_sim parameter")
+    v = {**DEFAULT_PARAMETERS, **values}
+    name = v["parameter_set"]
+    if not isinstance(name, str):
+        raise ValueError(f"parameter_set: expected a string, got {name!r}")
+    try:
+        params = parameter_set(name)
+    except ValueError as exc:
+        raise ValueError(f"parameter_set: {exc}") from None
+    seed = v["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < -1:
+        raise ValueError(f"seed: expected an integer >= -1, got {seed!r}")
+    config = PlantConfig(
+        Ts=v["Ts"],
+        substeps=v["substeps"],
+        v_min=v["v_min"],
+        v_max=v["v_max"],
+        pitch_limits=v["pitch_limits"]
+        if _flag("pitch_limits_enabled", v["pitch_limits_enabled"]) else None,
+        encoder_resolution=v["encoder_resolution"]
+        if _flag("quantisation_enabled", v["quantisation_enabled"]) else None,
+        noise_std=v["noise_std"] if _flag("noise_enabled", v["noise_enabled"]) else None,
+        seed=None if seed == -1 else int(seed),
+    )
+    try:
+        x0 = np.asarray(v["initial_state"], dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"initial_state: expected four numbers, got {v['initial_state']!r}"
+        ) from None
+    if x0.shape != (4,) or not np.all(np.isfinite(x0)):
+        raise ValueError(f"initial_state: expected four finite numbers, got {v['initial_state']!r}")
+    lim = config.pitch_limits
+    if lim is not None and not lim[0] <= x0[0] <= lim[1]:
+        raise ValueError(f"initial_state: pitch {x0[0]} rad is outside pitch_limits {lim}")
+    return name, params, config, x0
