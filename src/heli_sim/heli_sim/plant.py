@@ -30,6 +30,8 @@ DEFAULT_SUBSTEPS = 2
 
 def _pair(name: str, value: object) -> tuple[float, float]:
     """``value`` as a pair of finite floats, or ``ValueError`` naming ``name``."""
+    if isinstance(value, str | bytes):
+        raise ValueError(f"{name}: expected a pair of numbers, got {value!r}")
     try:
         items = tuple(value)  # type: ignore[arg-type]
     except TypeError:
