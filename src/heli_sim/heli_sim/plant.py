@@ -247,6 +247,11 @@ class HeliPlant:
         Returns:
             The new true state (a copy).
         """
+        # Fast path on Python floats (``tolist`` is cheaper than unpacking numpy scalars).
+        if type(v) is np.ndarray:
+            v = v.tolist()
+        if type(tau) is np.ndarray:
+            tau = tau.tolist()
         try:
             v0, v1 = v  # type: ignore[misc]
             t0, t1 = tau  # type: ignore[misc]
