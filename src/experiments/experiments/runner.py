@@ -1,0 +1,220 @@
+"""Deterministic in-process closed-loop runs of a scenario.
+
+One step has the semantics the node graph uses (``docs/experiments.md``): the state
+published at ``t_k`` (measured angles, velocities) and the setpoint in force at ``t_k``
+yield the controller's command, which the plant applies, together with the disturbance
+in force at ``t_k``, over ``[t_k, t_k+1)`` (zero-order hold). Setpoints and disturbances
+are held between events. No clock, no threads, no randomness beyond the plant's own
+seeded noise (off by default): a run is a pure function of its scenario.
+
+The cores are used as they are: :mod:`heli_sim` for the plant, :mod:`epsac_controller`
+and :mod:`lqr_controller` for the controllers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from experiments.rundata import RunData
+from experiments.scenario import ControllerSpec, Scenario, ScenarioError, scenario_signals
+
+__all__ = ["RunResult", "build_controller", "build_plant", "plain", "run_controller", "run_name"]
+
+
+def run_name(scenario: Scenario, controller: ControllerSpec) -> str:
+    """The run's name, also its bag directory's name: ``<scenario>__<controller>``."""
+    return f"{scenario.name}__{controller.name}"
+
+
+def plain(value: Any) -> Any:
+    """``value`` as plain YAML/JSON data: tuples to lists, numpy scalars and arrays to
+    Python numbers and lists, mappings to dicts."""
+    if isinstance(value, Mapping):
+        return {str(k): plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return plain(value.tolist())
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    return value
+
+
+@dataclass
+class RunResult:
+    """One finished run: the signals, the per-step diagnostics and what made them.
+
+    Attributes:
+        name: ``<scenario>__<controller>``.
+        scenario: The scenario, holding this run's controller only, with the
+            controller's parameters and the plant's values fully resolved.
+        controller: The resolved controller spec (``params`` = the full configuration).
+        data: Recorded signals (see :class:`~experiments.rundata.RunData`).
+        diagnostics: The controller's ``diagnostics.as_dict()`` after each step.
+        plant: ``{"parameter_set", "params", "config"}`` of the plant that ran.
+        wall_s: Wall time of the closed-loop stepping alone, s.
+    """
+
+    name: str
+    scenario: Scenario
+    controller: ControllerSpec
+    data: RunData
+    diagnostics: list[dict[str, Any]]
+    plant: dict[str, Any]
+    wall_s: float
+
+    @property
+    def realtime_factor(self) -> float:
+        """Simulated time over wall time of the stepping."""
+        return self.scenario.duration / self.wall_s if self.wall_s > 0 else math.inf
+
+    def run_yaml(self) -> dict[str, Any]:
+        """The content of the bag directory's ``run.yaml`` (deterministic: no timings)."""
+        return {
+            "format": "heli-experiments/run/1",
+            "run": self.name,
+            "scenario_name": self.scenario.name,
+            "controller_name": self.controller.name,
+            "semantics": (
+                "the state published at t_k (joint_states) and the setpoint in force at t_k"
+                " yield the command (motor_voltages at t_k), applied with the disturbance in"
+                " force at t_k over [t_k, t_k+1) (zero-order hold); setpoint and"
+                " disturbance are published at t_0 and on change, and held"),
+            "plant": plain(self.plant),
+            "controller": {"name": self.controller.name, "type": self.controller.type,
+                           "config": plain(self.controller.params)},
+            "scenario": plain(self.scenario.as_dict()),
+        }
+
+
+def build_plant(scenario: Scenario) -> tuple[Any, dict[str, Any]]:
+    """The :class:`heli_sim.HeliPlant` of ``scenario`` and its full description.
+
+    Raises:
+        ScenarioError: A plant override or limit is refused by :mod:`heli_sim`.
+    """
+    from heli_sim import HeliPlant, PlantConfig, parameter_set
+
+    spec = scenario.plant
+    try:
+        params = parameter_set(spec.parameter_set, **dict(spec.overrides))
+    except (ValueError, KeyError, TypeError) as err:
+        raise ScenarioError(scenario.source, "plant.overrides", str(err).strip("'\"")) from None
+    kwargs: dict[str, Any] = {"Ts": scenario.Ts}
+    if spec.v_min is not None:
+        kwargs["v_min"] = spec.v_min
+    if spec.v_max is not None:
+        kwargs["v_max"] = spec.v_max
+    try:
+        config = PlantConfig(**kwargs)
+        plant = HeliPlant(params, config, x0=list(scenario.initial_state))
+    except ValueError as err:
+        raise ScenarioError(scenario.source, "plant", str(err)) from None
+    description = {
+        "parameter_set": spec.parameter_set,
+        "params": params.as_dict(),
+        "config": plain(dataclasses.asdict(config)),
+    }
+    return plant, description
+
+
+def build_controller(spec: ControllerSpec, scenario: Scenario) -> tuple[Any, dict[str, Any]]:
+    """The controller of ``spec`` and its full configuration (``config.as_dict()``).
+
+    ``Ts`` defaults to the scenario's; a different ``Ts`` in ``params`` is refused.
+
+    Raises:
+        ScenarioError: The controller's configuration refuses a parameter (the message
+            names the controller and the parameter).
+    """
+    index = scenario.controllers.index(spec) if spec in scenario.controllers else 0
+    field = f"controllers[{index}].params"
+    params = dict(spec.params)
+    if "Ts" in params and params["Ts"] != scenario.Ts:
+        raise ScenarioError(scenario.source, f"{field}.Ts",
+                            f"{params['Ts']!r} s differs from the scenario's Ts={scenario.Ts!r} s")
+    params["Ts"] = scenario.Ts
+    try:
+        if spec.type == "epsac":
+            from epsac_controller import EpsacConfig, EpsacController
+
+            config = EpsacConfig(**params)
+            controller = EpsacController(config)
+        elif spec.type == "lqr":
+            from lqr_controller import LqrConfig, LqrController
+
+            config = LqrConfig(**params)
+            controller = LqrController(config)
+        else:  # the validator only lets the known types through
+            raise ScenarioError(scenario.source, f"controllers[{index}].type",
+                                f"unknown controller type {spec.type!r}")
+    except TypeError as err:  # an unknown keyword argument
+        raise ScenarioError(scenario.source, field, f"{spec.name}: {err}") from None
+    except ValueError as err:
+        raise ScenarioError(scenario.source, field, f"{spec.name}: {err}") from None
+    return controller, plain(config.as_dict())
+
+
+def run_controller(scenario: Scenario, spec: ControllerSpec) -> RunResult:
+    """Run ``scenario`` in closed loop with the controller ``spec`` (deterministic).
+
+    Records, for ``k = 0..N`` (``N = duration/Ts``), the measured angles and velocities
+    at ``t_k`` and the setpoint and disturbance in force; for ``k = 0..N-1`` the command
+    answering state ``k`` and the controller's diagnostics.
+    """
+    plant, plant_desc = build_plant(scenario)
+    controller, config = build_controller(spec, scenario)
+    _, r, tau = scenario_signals(scenario)
+    n = scenario.n_steps
+    position = np.empty((n + 1, 2))
+    velocity = np.empty((n + 1, 2))
+    command = np.empty((n, 2))
+    requested = np.empty((n, 2))
+    solve = np.empty(n)
+    diagnostics: list[dict[str, Any]] = []
+    full_state = spec.type == "lqr"
+    step = controller.step
+    r_rows = [tuple(row) for row in r.tolist()]
+    tau_rows = [tuple(row) for row in tau.tolist()]
+    start = time.perf_counter()
+    for k in range(n):
+        y = plant.measure()
+        x = plant.state
+        position[k] = y
+        velocity[k] = x[2:]
+        if full_state:
+            v = step(np.array([y[0], y[1], x[2], x[3]]), r_rows[k])
+        else:
+            v = step(y, r_rows[k])
+        diag = controller.diagnostics.as_dict()
+        diagnostics.append(diag)
+        command[k] = v
+        requested[k] = (diag.get("requested_v_mp", math.nan), diag.get("requested_v_my", math.nan))
+        solve[k] = diag.get("solve_time_s", math.nan)
+        plant.step(v, tau_rows[k])
+    position[n] = plant.measure()
+    velocity[n] = plant.state[2:]
+    wall = time.perf_counter() - start
+    stamps = np.arange(n + 1, dtype=np.int64) * round(scenario.Ts * 1e9)
+    name = run_name(scenario, spec)
+    data = RunData(stamps_ns=stamps, position=position, velocity=velocity, setpoint=r,
+                   disturbance=tau, command_stamps_ns=stamps[:-1].copy(), command=command,
+                   requested=requested, solve_time_s=solve, name=name)
+    resolved_spec = ControllerSpec(name=spec.name, type=spec.type, params=config,
+                                   label=spec.label)
+    resolved_plant = dataclasses.replace(
+        scenario.plant, overrides=dict(plant_desc["params"]))
+    resolved = dataclasses.replace(scenario, controllers=(resolved_spec,), plant=resolved_plant)
+    return RunResult(name=name, scenario=resolved, controller=resolved_spec, data=data,
+                     diagnostics=diagnostics, plant=plant_desc, wall_s=wall)
