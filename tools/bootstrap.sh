@@ -13,15 +13,16 @@ set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 flavour=${1:-main}
+# Jazzy's Ubuntu 24.04 runs Python 3.12: the jazzy set prefers it where it is installed.
 case "$flavour" in
-  main)  venv="$root/.venv";       req="$root/requirements/main.txt" ;;
-  jazzy) venv="$root/.venv-jazzy"; req="$root/requirements/jazzy.txt" ;;
+  main)  venv="$root/.venv";       req="$root/requirements/main.txt"; prefer="" ;;
+  jazzy) venv="$root/.venv-jazzy"; req="$root/requirements/jazzy.txt"; prefer="python3.12" ;;
   *) echo "bootstrap: unknown environment '$flavour' (expected main or jazzy)" >&2; exit 2 ;;
 esac
 
 find_python() {
   local c
-  for c in ${PYTHON:-} python3 python3.13 python3.12 python3.11; do
+  for c in ${PYTHON:-} $prefer python3 python3.13 python3.12 python3.11; do
     if command -v "$c" >/dev/null 2>&1 &&
        "$c" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' 2>/dev/null; then
       echo "$c"; return 0
@@ -36,7 +37,8 @@ for d in "$root"/src/*/; do
   [ -f "$d/setup.py" ] && packages+=("${d%/}")
 done
 
-req_hash=$( (cat "$req" "${BASH_SOURCE[0]}"; "${PYTHON:-python3}" --version 2>&1 || true) | sha256sum | cut -d' ' -f1)
+py=$(find_python)
+req_hash=$( (cat "$req" "${BASH_SOURCE[0]}"; command -v "$py"; "$py" --version) | sha256sum | cut -d' ' -f1)
 pkg_hash=$(cat "${packages[@]/%//setup.py}" "${packages[@]/%//setup.cfg}" \
                "${packages[@]/%//package.xml}" | sha256sum | cut -d' ' -f1)
 if [ -f "$venv/.bootstrap-hash" ] && [ "$(cat "$venv/.bootstrap-hash")" = "$req_hash $pkg_hash" ]; then
@@ -44,7 +46,6 @@ if [ -f "$venv/.bootstrap-hash" ] && [ "$(cat "$venv/.bootstrap-hash")" = "$req_
 fi
 
 if [ ! -f "$venv/.bootstrap-hash" ] || [ "$(cut -d' ' -f1 "$venv/.bootstrap-hash")" != "$req_hash" ]; then
-  py=$(find_python)
   echo "bootstrap: preparing $venv with $("$py" --version) from ${req#"$root"/}" >&2
   rm -rf "$venv"
   "$py" -m venv "$venv"

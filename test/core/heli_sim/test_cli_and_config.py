@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from heli_sim.cli import main
-from heli_sim.node_parameters import DEFAULT_PARAMETERS, plant_from_parameters
 
 from heli_sim import PARAMETER_SETS, paper, parameter_set, trim
+from heli_sim.cli import main
+from heli_sim.node_parameters import DEFAULT_PARAMETERS, plant_from_parameters
 
 
 def _run_json(capsys: pytest.CaptureFixture[str], *argv: str) -> dict:

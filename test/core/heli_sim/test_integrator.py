@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from heli_sim.integrator import make_rk4_step
-from heli_sim.plant import DEFAULT_SUBSTEPS
 
 from heli_sim import HeliParams, HeliPlant, PlantConfig, parameter_set
+from heli_sim.integrator import make_rk4_step
+from heli_sim.plant import DEFAULT_SUBSTEPS
 
 TS = 0.01
 N = 1000  # 10 s

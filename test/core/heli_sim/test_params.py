@@ -6,9 +6,9 @@ import dataclasses
 import math
 
 import pytest
-from heli_sim.params import identified_from_eq15
 
 from heli_sim import PARAMETER_SETS, HeliParams, paper, parameter_set
+from heli_sim.params import identified_from_eq15
 
 FIELDS = HeliParams.field_names()
 POSITIVE = ("J_eqp", "J_eqy", "m_heli", "l_cm", "g")
