@@ -22,10 +22,10 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from heli_sim.plant import DEFAULT_SUBSTEPS
 from scipy.integrate import solve_ivp
 
 from heli_sim import PARAMETER_SETS, HeliParams, HeliPlant, PlantConfig, dynamics, parameter_set
+from heli_sim.plant import DEFAULT_SUBSTEPS
 
 TS = 0.01
 ROUNDS = 5  # round-robin chunks per method
