@@ -26,6 +26,7 @@ import io
 import math
 import re
 import shutil
+import struct
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +34,14 @@ from typing import Any
 
 import numpy as np
 
-from experiments.cdr import decode_fixed, layout_float64_multiarray, layout_joint_state
+from experiments.cdr import (
+    decode_fixed,
+    encode_diagnostic_array,
+    encode_fixed,
+    layout_clock,
+    layout_float64_multiarray,
+    layout_joint_state,
+)
 from experiments.contract import JOINT_NAMES, TOPIC_TYPES
 from experiments.rundata import RunData
 
@@ -76,10 +84,17 @@ def typestore() -> Any:
 
 
 def _diag_value(value: object) -> str:
+    """A diagnostics value as text: floats by ``repr`` (exact round trip), bools as
+    ``true``/``false``, ``None`` as empty, sequences as ``[a, b]``."""
+    cls = type(value)
+    if cls is float:
+        return repr(value)
+    if cls is str:
+        return value  # type: ignore[return-value]
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return repr(value)
+        return repr(float(value))
     if isinstance(value, np.floating):
         return repr(float(value))
     if value is None:
@@ -114,27 +129,23 @@ def _default_qos() -> list[Any]:
                 avoid_ros_namespace_conventions=False)]
 
 
-def write_run_bag(path: str | Path, run: RunData, diagnostics: Sequence[Mapping[str, Any]],
-                  *, controller_node: str = "controller") -> Path:
-    """Write ``run`` as a rosbag2 directory with MCAP storage at ``path`` (must not exist).
+def _change_indices(values: np.ndarray) -> list[int]:
+    """Indices of the rows that differ from the previous row (and row 0)."""
+    if values.shape[0] == 0:
+        return []
+    changed = np.any(values[1:] != values[:-1], axis=1)
+    return [0, *(np.flatnonzero(changed) + 1).tolist()]
 
-    Args:
-        path: The bag directory to create.
-        run: The signals; ``run.command`` must answer the first ``M`` states.
-        diagnostics: One flat dict per command (the controller's ``diagnostics.as_dict()``).
-        controller_node: ``DiagnosticStatus.name`` (the controller node's name).
 
-    Returns:
-        ``path`` as a :class:`~pathlib.Path`.
-    """
-    from rosbags.rosbag2 import StoragePlugin, Writer
+def _diag_fields(diag: Mapping[str, Any], node: str) -> tuple[int, str, str, str,
+                                                                 list[tuple[str, str]]]:
+    return (_diag_level(diag), node, str(diag.get("solver_status", "")), "heli",
+            [(str(key), _diag_value(val)) for key, val in diag.items()])
 
-    path = Path(path)
-    if path.exists():
-        raise BagError(f"{path}: exists already; a bag is never overwritten")
-    m = run.command_stamps_ns.shape[0]
-    if len(diagnostics) != m:
-        raise BagError(f"diagnostics: {len(diagnostics)} entries for {m} commands")
+
+def _payloads_rosbags(run: RunData, diagnostics: Sequence[Mapping[str, Any]],
+                      node: str, steps: Mapping[str, list[int]]) -> dict[str, list[bytes]]:
+    """Every message serialised by ``rosbags`` (the reference path)."""
     ts = typestore()
     T = ts.types
     Time, Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
@@ -148,10 +159,124 @@ def write_run_bag(path: str | Path, run: RunData, diagnostics: Sequence[Mapping[
     empty = np.zeros(0, dtype=np.float64)
     layout = Layout(dim=[], data_offset=0)
 
-    def stamp(ns: int) -> Any:
-        return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+    def header(ns: int) -> Any:
+        return Header(stamp=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
+                      frame_id="")
 
-    cmd_index = {int(s): j for j, s in enumerate(run.command_stamps_ns)}
+    stamps = run.stamps_ns.tolist()
+    cstamps = run.command_stamps_ns.tolist()
+    out: dict[str, list[bytes]] = {}
+    out["/clock"] = [ser(Clock(clock=header(ns).stamp), Clock.__msgtype__) for ns in stamps]
+    out["/joint_states"] = [
+        ser(JointState(header=header(ns), name=names, position=run.position[k].copy(),
+                       velocity=run.velocity[k].copy(), effort=empty), JointState.__msgtype__)
+        for k, ns in enumerate(stamps)]
+    out["/setpoint"] = [
+        ser(JointState(header=header(stamps[k]), name=names, position=run.setpoint[k].copy(),
+                       velocity=empty, effort=empty), JointState.__msgtype__)
+        for k in steps["/setpoint"]]
+    out["/disturbance"] = [
+        ser(F64(layout=layout, data=run.disturbance[k].copy()), F64.__msgtype__)
+        for k in steps["/disturbance"]]
+    out["/motor_voltages"] = [ser(F64(layout=layout, data=run.command[j].copy()), F64.__msgtype__)
+                              for j in range(len(cstamps))]
+    diags = []
+    for j, ns in enumerate(cstamps):
+        level, name, message, hwid, values = _diag_fields(diagnostics[j], node)
+        status = DStatus(level=level, name=name, message=message, hardware_id=hwid,
+                         values=[KeyValue(key=k, value=v) for k, v in values])
+        diags.append(ser(DArray(header=header(ns), status=[status]), DArray.__msgtype__))
+    out["/diagnostics"] = diags
+    return out
+
+
+def _payloads_fast(run: RunData, diagnostics: Sequence[Mapping[str, Any]],
+                   node: str, steps: Mapping[str, list[int]]) -> dict[str, list[bytes]]:
+    """The same bytes as :func:`_payloads_rosbags`, from ``rosbags``-made templates filled
+    in bulk (:func:`experiments.cdr.encode_fixed`) and the string-only diagnostics encoder."""
+    ts = typestore()
+    T = ts.types
+    Time, Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
+    JointState, Clock = T["sensor_msgs/msg/JointState"], T["rosgraph_msgs/msg/Clock"]
+    F64, Layout = T["std_msgs/msg/Float64MultiArray"], T["std_msgs/msg/MultiArrayLayout"]
+    ser = ts.serialize_cdr
+    zero_header = Header(stamp=Time(sec=0, nanosec=0), frame_id="")
+    names = list(JOINT_NAMES)
+    two, empty = np.zeros(2), np.zeros(0)
+    js_t = bytes(ser(JointState(header=zero_header, name=names, position=two, velocity=two,
+                                effort=empty), JointState.__msgtype__))
+    sp_t = bytes(ser(JointState(header=zero_header, name=names, position=two, velocity=empty,
+                                effort=empty), JointState.__msgtype__))
+    f64_t = bytes(ser(F64(layout=Layout(dim=[], data_offset=0), data=two), F64.__msgtype__))
+    clock_t = bytes(ser(Clock(clock=zero_header.stamp), Clock.__msgtype__))
+
+    def rows(matrix: np.ndarray) -> list[bytes]:
+        return [row.tobytes() for row in matrix]
+
+    sp_idx, dist_idx = steps["/setpoint"], steps["/disturbance"]
+    out: dict[str, list[bytes]] = {
+        "/clock": rows(encode_fixed(clock_t, layout_clock(clock_t), run.stamps_ns, {})),
+        "/joint_states": rows(encode_fixed(
+            js_t, layout_joint_state(js_t), run.stamps_ns,
+            {"position": run.position, "velocity": run.velocity})),
+        "/setpoint": rows(encode_fixed(
+            sp_t, layout_joint_state(sp_t), run.stamps_ns[sp_idx],
+            {"position": run.setpoint[sp_idx]})),
+        "/disturbance": rows(encode_fixed(f64_t, layout_float64_multiarray(f64_t), None,
+                                          {"data": run.disturbance[dist_idx]})),
+        "/motor_voltages": rows(encode_fixed(f64_t, layout_float64_multiarray(f64_t), None,
+                                             {"data": run.command})),
+    }
+    cache: dict[str, bytes] = {}
+    out["/diagnostics"] = [
+        encode_diagnostic_array(ns, *_diag_fields(diagnostics[j], node), _cache=cache)
+        for j, ns in enumerate(run.command_stamps_ns.tolist())]
+    return out
+
+
+def write_run_bag(path: str | Path, run: RunData, diagnostics: Sequence[Mapping[str, Any]],
+                  *, controller_node: str = "controller", serializer: str = "fast") -> Path:
+    """Write ``run`` as a rosbag2 directory with MCAP storage at ``path`` (must not exist).
+
+    Args:
+        path: The bag directory to create.
+        run: The signals; every ``run.command_stamps_ns`` must be a ``joint_states`` stamp.
+        diagnostics: One flat dict per command (the controller's ``diagnostics.as_dict()``).
+        controller_node: ``DiagnosticStatus.name`` (the controller node's name).
+        serializer: ``"fast"`` (bulk encoders, the default) or ``"rosbags"`` (every
+            message through ``rosbags``' serialiser); both write the same bytes.
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`. On any error nothing is left at ``path``.
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    path = Path(path)
+    if path.exists():
+        raise BagError(f"{path}: exists already; a bag is never overwritten")
+    m = run.command_stamps_ns.shape[0]
+    if len(diagnostics) != m:
+        raise BagError(f"diagnostics: {len(diagnostics)} entries for {m} commands")
+    step_of = {int(ns): k for k, ns in enumerate(run.stamps_ns.tolist())}
+    try:
+        cmd_steps = [step_of[int(ns)] for ns in run.command_stamps_ns.tolist()]
+    except KeyError as err:
+        raise BagError(f"motor_voltages: stamp {err} ns is not a joint_states stamp") from None
+    steps = {"/setpoint": _change_indices(run.setpoint),
+             "/disturbance": _change_indices(run.disturbance)}
+    if serializer == "fast":
+        payloads = _payloads_fast(run, diagnostics, controller_node, steps)
+    elif serializer == "rosbags":
+        payloads = _payloads_rosbags(run, diagnostics, controller_node, steps)
+    else:
+        raise BagError(f"serializer: {serializer!r} is not 'fast' or 'rosbags'")
+    # Per step: clock, setpoint/disturbance on change, joint_states, then the answer.
+    at_step: dict[str, dict[int, int]] = {
+        "/setpoint": {k: i for i, k in enumerate(steps["/setpoint"])},
+        "/disturbance": {k: i for i, k in enumerate(steps["/disturbance"])},
+        "/motor_voltages": {k: j for j, k in enumerate(cmd_steps)},
+    }
+    ts = typestore()
     qos = _default_qos()
     writer = Writer(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
     writer.open()
@@ -160,39 +285,26 @@ def write_run_bag(path: str | Path, run: RunData, diagnostics: Sequence[Mapping[
                                               offered_qos_profiles=qos)
                  for topic, msgtype in TOPIC_TYPES.items()}
         write = writer.write
-        last_r: tuple[float, float] | None = None
-        last_tau: tuple[float, float] | None = None
+        c_clock, c_sp, c_dist = conns["/clock"], conns["/setpoint"], conns["/disturbance"]
+        c_js, c_mv, c_diag = conns["/joint_states"], conns["/motor_voltages"], conns["/diagnostics"]
+        p_clock, p_sp, p_dist = payloads["/clock"], payloads["/setpoint"], payloads["/disturbance"]
+        p_js, p_mv, p_diag = (payloads["/joint_states"], payloads["/motor_voltages"],
+                              payloads["/diagnostics"])
+        sp_at, dist_at, mv_at = (at_step["/setpoint"], at_step["/disturbance"],
+                                 at_step["/motor_voltages"])
         for k, ns in enumerate(run.stamps_ns.tolist()):
-            st = stamp(ns)
-            header = Header(stamp=st, frame_id="")
-            write(conns["/clock"], ns, ser(Clock(clock=st), Clock.__msgtype__))
-            r = (float(run.setpoint[k, 0]), float(run.setpoint[k, 1]))
-            if r != last_r:
-                msg = JointState(header=header, name=names, position=np.array(r), velocity=empty,
-                                 effort=empty)
-                write(conns["/setpoint"], ns, ser(msg, JointState.__msgtype__))
-                last_r = r
-            tau = (float(run.disturbance[k, 0]), float(run.disturbance[k, 1]))
-            if tau != last_tau:
-                write(conns["/disturbance"], ns,
-                      ser(F64(layout=layout, data=np.array(tau)), F64.__msgtype__))
-                last_tau = tau
-            msg = JointState(header=header, name=names, position=run.position[k].copy(),
-                             velocity=run.velocity[k].copy(), effort=empty)
-            write(conns["/joint_states"], ns, ser(msg, JointState.__msgtype__))
-            j = cmd_index.get(ns)
+            write(c_clock, ns, p_clock[k])
+            i = sp_at.get(k)
+            if i is not None:
+                write(c_sp, ns, p_sp[i])
+            i = dist_at.get(k)
+            if i is not None:
+                write(c_dist, ns, p_dist[i])
+            write(c_js, ns, p_js[k])
+            j = mv_at.get(k)
             if j is not None:
-                write(conns["/motor_voltages"], ns,
-                      ser(F64(layout=layout, data=run.command[j].copy()), F64.__msgtype__))
-                diag = diagnostics[j]
-                status = DStatus(
-                    level=_diag_level(diag), name=controller_node,
-                    message=str(diag.get("solver_status", "")), hardware_id="heli",
-                    values=[KeyValue(key=str(key), value=_diag_value(val))
-                            for key, val in diag.items()],
-                )
-                write(conns["/diagnostics"], ns,
-                      ser(DArray(header=header, status=[status]), DArray.__msgtype__))
+                write(c_mv, ns, p_mv[j])
+                write(c_diag, ns, p_diag[j])
     except BaseException:
         writer.abort()
         shutil.rmtree(path, ignore_errors=True)  # never leave half a bag behind
@@ -218,6 +330,21 @@ class RawTopic:
     def __len__(self) -> int:
         return int(self.log_ns.shape[0])
 
+    @property
+    def order_by_start(self) -> np.ndarray:
+        """Message indices sorted by their position in the buffer."""
+        if not hasattr(self, "_order"):
+            self._order = np.argsort(self.starts, kind="stable")
+        return self._order
+
+    @property
+    def starts_sorted(self) -> np.ndarray:
+        return self.starts[self.order_by_start]
+
+    @property
+    def lengths_sorted(self) -> np.ndarray:
+        return self.lengths[self.order_by_start]
+
     def message(self, i: int) -> bytes:
         s = int(self.starts[i])
         return self.buffer[s:s + int(self.lengths[i])].tobytes()
@@ -230,13 +357,12 @@ class RawTopic:
         return self.buffer[self.starts[:, None] + np.arange(width)]
 
     def blob(self) -> bytes:
-        """All payloads concatenated, in order."""
-        total = int(self.lengths.sum())
-        if total == 0:
-            return b""
-        ends = np.cumsum(self.lengths)
-        shift = np.repeat(self.starts - (ends - self.lengths), self.lengths)
-        return self.buffer[np.arange(total) + shift].tobytes()
+        """All payloads concatenated, in order (computed once)."""
+        if not hasattr(self, "_blob"):
+            view = self.buffer.data
+            self._blob = b"".join([view[s:s + n] for s, n in zip(
+                self.starts.tolist(), self.lengths.tolist(), strict=True)])
+        return self._blob
 
 
 def _from_list(msgtype: str, items: list[tuple[int, bytes]]) -> RawTopic:
@@ -273,8 +399,6 @@ def _read_rosbags(reader: Any, topics: Sequence[str]) -> dict[str, RawTopic]:
 
 
 def _decompress(compression: str, data: bytes, size: int) -> bytes | None:
-    if compression == "":
-        return data
     if compression == "zstd":
         import zstandard
 
@@ -286,18 +410,25 @@ def _decompress(compression: str, data: bytes, size: int) -> bytes | None:
     return None
 
 
-def _read_mcap_fast(files: Sequence[Path], topics: Sequence[str],
-                    types: Mapping[str, str]) -> dict[str, RawTopic] | None:
-    """Raw payloads from indexed MCAP chunks with numpy; ``None`` if a file does not fit."""
-    from mcap.data_stream import ReadDataStream
-    from mcap.reader import make_reader
-    from mcap.records import Chunk
+_CHUNK_HEAD = struct.Struct("<BQQQQII")  # opcode, length, start, end, size, crc, len(compression)
 
-    parts: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray, int]]] = {t: [] for t in topics}
+
+def _read_mcap_fast(files: Sequence[Path], topics: Sequence[str]) -> dict[str, RawTopic] | None:
+    """Raw payloads from indexed MCAP chunks with numpy; ``None`` if a file does not fit.
+
+    Uses the ``mcap`` library for each file's summary (channels, schemas, chunk indexes)
+    and reads the per-channel message indexes and the message records with numpy.
+    Payloads of uncompressed chunks are not copied: they stay views of the file's bytes.
+    """
+    from mcap.reader import make_reader
+
+    parts: dict[str, list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = {t: [] for t in topics}
+    types: dict[str, str] = {}
     buffers: list[np.ndarray] = []
     base = 0
     for file in files:
         raw = file.read_bytes()
+        raw_arr = np.frombuffer(raw, dtype=np.uint8)
         try:
             summary = make_reader(io.BytesIO(raw)).get_summary()
         except Exception:
@@ -305,47 +436,68 @@ def _read_mcap_fast(files: Sequence[Path], topics: Sequence[str],
         if summary is None or not summary.chunk_indexes:
             return None
         by_channel = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in topics}
-        if any(ch.message_encoding != "cdr" for cid, ch in summary.channels.items()
-               if cid in by_channel):
-            return None
+        for cid in by_channel:
+            ch = summary.channels[cid]
+            schema = summary.schemas.get(ch.schema_id)
+            if ch.message_encoding != "cdr" or schema is None:
+                return None
+            if types.setdefault(ch.topic, schema.name) != schema.name:
+                return None  # one topic, two types: leave it to rosbags' reader
         stats = summary.statistics.channel_message_counts if summary.statistics else None
         found = dict.fromkeys(by_channel, 0)
+        file_buffers = [raw_arr]
+        file_size = raw_arr.size
         for index in summary.chunk_indexes:
             wanted = [cid for cid in by_channel if cid in index.message_index_offsets]
             if not wanted:
                 continue
             start = index.chunk_start_offset
-            body = raw[start + 9:start + index.chunk_length]
-            chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
-            data = _decompress(chunk.compression, chunk.data, chunk.uncompressed_size)
-            if data is None or len(data) != chunk.uncompressed_size:
+            try:
+                op, _, _, _, size, _, clen = _CHUNK_HEAD.unpack_from(raw, start)
+            except struct.error:
                 return None
-            records = np.frombuffer(data, dtype=np.uint8)
+            if op != 0x06:
+                return None
+            compression = raw[start + 41:start + 41 + clen].decode("ascii", "replace")
+            (records_len,) = struct.unpack_from("<Q", raw, start + 41 + clen)
+            records_at = start + 49 + clen
+            if compression == "":
+                if records_len != size:
+                    return None
+                records, records_base = raw_arr[records_at:records_at + size], records_at
+            else:
+                data = _decompress(compression, raw[records_at:records_at + records_len], size)
+                if data is None or len(data) != size:
+                    return None
+                records = np.frombuffer(data, dtype=np.uint8)
+                records_base = file_size
+                file_buffers.append(records)
+                file_size += records.size
             for cid in wanted:
                 off = index.message_index_offsets[cid]
                 if raw[off] != 0x07:
                     return None
-                (count_bytes,) = np.frombuffer(raw, dtype="<u4", count=1, offset=off + 11)
-                pairs = np.frombuffer(raw, dtype="<u8", count=int(count_bytes) // 8,
+                (count_bytes,) = struct.unpack_from("<I", raw, off + 11)
+                pairs = np.frombuffer(raw, dtype="<u8", count=count_bytes // 8,
                                       offset=off + 15).reshape(-1, 2)
                 offsets = pairs[:, 1].astype(np.int64)
                 if offsets.size and (offsets.max() + 31 > records.size
                                      or np.any(records[offsets] != 0x05)):
                     return None
                 # Message record: opcode(1) length(8) channel(2) sequence(4) log(8) publish(8) data
-                idx8 = offsets[:, None] + 1 + np.arange(8)
-                rec_len = records[idx8].copy().view("<u8")[:, 0].astype(np.int64)
-                parts[by_channel[cid]].append((pairs[:, 0].astype(np.int64), offsets + 31 + base,
-                                               rec_len - 22, cid))
+                rec_len = records[offsets[:, None] + np.arange(1, 9)].copy().view("<u8")[:, 0]
+                parts[by_channel[cid]].append((pairs[:, 0].astype(np.int64),
+                                               offsets + 31 + records_base + base,
+                                               rec_len.astype(np.int64) - 22))
                 found[cid] += offsets.size
-            buffers.append(records)
-            base += records.size
         if stats is not None and any(stats.get(cid, 0) != n for cid, n in found.items()):
             return None  # some messages of a wanted channel are outside the indexed chunks
-    buffer = np.concatenate(buffers) if buffers else np.zeros(0, dtype=np.uint8)
+        buffers.extend(file_buffers)
+        base += file_size
+    buffer = buffers[0] if len(buffers) == 1 else np.concatenate(buffers)
     out: dict[str, RawTopic] = {}
     for topic, chunks in parts.items():
-        if not chunks and topic not in types:
+        if topic not in types:
             continue
         log = np.concatenate([c[0] for c in chunks]) if chunks else np.zeros(0, np.int64)
         starts = np.concatenate([c[1] for c in chunks]) if chunks else np.zeros(0, np.int64)
@@ -357,18 +509,24 @@ def _read_mcap_fast(files: Sequence[Path], topics: Sequence[str],
 
 def read_raw_topics(path: str | Path, topics: Sequence[str], *,
                     exact: bool = False) -> dict[str, RawTopic]:
-    """Raw payloads of ``topics`` (those present) in the bag directory ``path``."""
+    """Raw payloads of ``topics`` (those present) in the bag directory ``path``.
+
+    The fast path reads ``metadata.yaml`` and the MCAP summaries only; anything it does
+    not handle (and ``exact=True``) goes through ``rosbags``' reader.
+    """
     path = Path(path)
+    if not path.is_dir():
+        raise BagError(f"{path}: not a bag directory (expected a directory with metadata.yaml)")
+    if not exact:
+        files = _mcap_files(path)
+        if files is not None:
+            fast = _read_mcap_fast(files, topics)
+            if fast is not None:
+                return fast
     reader = _open_reader(path)
     try:
-        types = {c.topic: c.msgtype for c in reader.connections if c.topic in topics}
-        present = [t for t in topics if t in types]
-        fast = None
-        if not exact:
-            files = _mcap_files(path)
-            if files is not None:
-                fast = _read_mcap_fast(files, present, types)
-        return fast if fast is not None else _read_rosbags(reader, present)
+        present = [t for t in topics if any(c.topic == t for c in reader.connections)]
+        return _read_rosbags(reader, present)
     finally:
         reader.close()
 
@@ -377,14 +535,16 @@ def _mcap_files(path: Path) -> list[Path] | None:
     """The bag's MCAP files per ``metadata.yaml``, or ``None`` if it is not uncompressed MCAP."""
     import yaml
 
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     try:
-        meta = yaml.safe_load((path / "metadata.yaml").read_text(encoding="utf-8"))
+        meta = yaml.load((path / "metadata.yaml").read_text(encoding="utf-8"), Loader=loader)
         info = meta["rosbag2_bagfile_information"]
         if info.get("storage_identifier") != "mcap" or (info.get("compression_mode") or ""):
             return None
-        return [path / Path(p).name for p in info["relative_file_paths"]]
+        files = [path / Path(p).name for p in info["relative_file_paths"]]
     except (OSError, yaml.YAMLError, KeyError, TypeError):
         return None
+    return files if files and all(f.is_file() for f in files) else None
 
 
 def _decode_joint_states(raw: RawTopic, exact: bool, topic: str) -> dict[str, np.ndarray]:
@@ -399,13 +559,12 @@ def _decode_joint_states(raw: RawTopic, exact: bool, topic: str) -> dict[str, np
         if rows is not None:
             try:
                 layout = layout_joint_state(rows[0].tobytes())
-            except (ValueError, IndexError):
+            except (ValueError, IndexError, UnicodeDecodeError, struct.error):
                 layout = None
             if layout is not None:
                 out = decode_fixed(rows, layout)
-    if out is not None:
-        msg0 = typestore().deserialize_cdr(raw.message(0), raw.msgtype)
-        index = _joint_index(list(msg0.name), topic)
+    if out is not None and layout is not None:
+        index = _joint_index(list(layout.names), topic)
         pos = out["position"]
         vel = out["velocity"] if out["velocity"].shape[1] else np.full((n, pos.shape[1]), np.nan)
         return {"stamp_ns": out["stamp_ns"], "position": pos[:, index],
@@ -442,7 +601,7 @@ def _decode_arrays(raw: RawTopic, exact: bool, topic: str, width: int = 2) -> np
         if rows is not None:
             try:
                 out = decode_fixed(rows, layout_float64_multiarray(rows[0].tobytes()))
-            except (ValueError, IndexError):
+            except (ValueError, IndexError, struct.error):
                 out = None
             if out is not None:
                 if out["data"].shape[1] != width:
@@ -458,44 +617,82 @@ def _decode_arrays(raw: RawTopic, exact: bool, topic: str, width: int = 2) -> np
     return data
 
 
-def _diag_pattern(keys: Sequence[str]) -> re.Pattern[bytes]:
-    # KeyValue in CDR: uint32 len(key)+1, key, NUL, zero padding to 4, uint32 len(value)+1,
-    # value, NUL. A value length's low byte is never 0 for the short strings written here.
-    alternatives = b"|".join(
-        re.escape(len(k.encode()).__add__(1).to_bytes(4, "little") + k.encode() + b"\x00")
-        for k in keys)
-    return re.compile(b"(" + alternatives + rb")\x00{0,3}([\x01-\xff])\x00\x00\x00([^\x00]*)\x00")
+def _diag_pattern(key: str) -> re.Pattern[bytes]:
+    """A ``KeyValue`` with key ``key`` in CDR: uint32 len(key)+1, key, NUL, zero padding to
+    4, uint32 len(value)+1, value, NUL. Groups: the value length's low byte, the value
+    (a value length's low byte is never 0 for the short strings the controllers write)."""
+    prefix = (len(key.encode()) + 1).to_bytes(4, "little") + key.encode() + b"\x00"
+    return re.compile(re.escape(prefix) + rb"\x00{0,3}([\x01-\xff])\x00\x00\x00([^\x00]*)\x00")
+
+
+def _parse_values(lengths: Sequence[bytes], values: list[bytes]) -> np.ndarray | None:
+    """Check each value's CDR length byte and parse the values as floats (``None`` if not)."""
+    vals = np.array(values, dtype=np.bytes_)
+    if vals.size and not np.array_equal(
+            np.frombuffer(b"".join(lengths), dtype=np.uint8).astype(np.int64),
+            np.char.str_len(vals).astype(np.int64) + 1):
+        return None
+    try:
+        return vals.astype(np.float64) if vals.size else np.zeros(0)
+    except ValueError:
+        return None
+
+
+def _diag_scan(raw: RawTopic, key: str) -> np.ndarray | None:
+    """The float value of ``key`` in each message (NaN where absent), by a pattern scan
+    over the buffer; ``None`` if a message holds the key twice or a value is not a number.
+
+    Fast case: the payloads concatenated hold exactly one match per message (a
+    controller's diagnostics dict has unique keys). Otherwise each match in the buffer is
+    located and assigned to its message.
+    """
+    n = len(raw)
+    pattern = _diag_pattern(key)
+    matches = pattern.findall(raw.blob())
+    if len(matches) == n:  # every match is inside a diagnostics payload: one per message
+        lengths, values = zip(*matches, strict=True)
+        numbers = _parse_values(lengths, list(values))
+        if numbers is None:
+            return None
+        return numbers
+    view = raw.buffer.data
+    out = np.full(n, np.nan)
+    positions, lengths_l, values_l = [], [], []
+    for match in pattern.finditer(view):
+        positions.append(match.start())
+        lengths_l.append(match.group(1))
+        values_l.append(match.group(2))
+    if not positions:
+        return out
+    pos = np.array(positions, dtype=np.int64)
+    msg = np.searchsorted(raw.starts_sorted, pos, side="right") - 1
+    inside = msg >= 0
+    inside[inside] &= pos[inside] < (raw.starts_sorted[msg[inside]]
+                                     + raw.lengths_sorted[msg[inside]])
+    if not np.any(inside):
+        return out
+    owners = raw.order_by_start[msg[inside]]
+    if np.unique(owners).size != owners.size:
+        return None
+    keep = np.flatnonzero(inside).tolist()
+    numbers = _parse_values([lengths_l[i] for i in keep], [values_l[i] for i in keep])
+    if numbers is None:
+        return None
+    out[owners] = numbers
+    return out
 
 
 def _decode_diagnostics(raw: RawTopic, exact: bool,
                         keys: Sequence[str] = DIAGNOSTIC_KEYS) -> dict[str, np.ndarray]:
     """Float values of ``keys`` in each DiagnosticArray (first status), NaN where missing."""
     n = len(raw)
-    out = {k: np.full(n, np.nan) for k in keys}
     if n == 0:
-        return out
+        return {k: np.full(0, np.nan) for k in keys}
     if not exact:
-        blob = raw.blob()
-        matches = _diag_pattern(keys).findall(blob)
-        lookup = {len(k.encode()).__add__(1).to_bytes(4, "little") + k.encode() + b"\x00": k
-                  for k in keys}
-        per_key: dict[str, list[bytes]] = {k: [] for k in keys}
-        consistent = True
-        for key_bytes, length, value in matches:
-            if length[0] != len(value) + 1:
-                consistent = False
-                break
-            per_key[lookup[key_bytes]].append(value)
-        if consistent and all(len(v) in (0, n) for v in per_key.values()):
-            for k, values in per_key.items():
-                if values:
-                    try:
-                        out[k] = np.array(values).astype(np.float64)
-                    except ValueError:
-                        consistent = False
-            if consistent:
-                return out
-        out = {k: np.full(n, np.nan) for k in keys}
+        scanned = {k: _diag_scan(raw, k) for k in keys}
+        if all(v is not None for v in scanned.values()):
+            return scanned  # type: ignore[return-value]
+    out = {k: np.full(n, np.nan) for k in keys}
     ts = typestore()
     for i in range(n):
         msg = ts.deserialize_cdr(raw.message(i), raw.msgtype)

@@ -25,7 +25,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["FixedLayout", "decode_fixed", "layout_float64_multiarray", "layout_joint_state"]
+__all__ = [
+    "FixedLayout",
+    "decode_fixed",
+    "encode_diagnostic_array",
+    "encode_fixed",
+    "layout_clock",
+    "layout_float64_multiarray",
+    "layout_joint_state",
+]
 
 _LE_HEADERS = (b"\x00\x01\x00\x00", b"\x00\x01\x00\x01")  # CDR_LE (plain, with options)
 
@@ -43,6 +51,7 @@ class FixedLayout:
     length: int
     stamp: int | None
     arrays: dict[str, tuple[int, int]]
+    names: tuple[str, ...] = ()
 
     def numeric_mask(self) -> np.ndarray:
         """Boolean mask of the bytes holding numbers (they may differ between messages)."""
@@ -73,9 +82,11 @@ class _Walker:
         self.pos += 4
         return value
 
-    def string(self) -> None:
+    def string(self) -> str:
         length = self.u32()
+        start = self.pos
         self.pos += length
+        return bytes(self.data[start:start + max(0, length - 1)]).decode("utf-8")
 
     def float64_seq(self) -> tuple[int, int]:
         count = self.u32()
@@ -97,13 +108,12 @@ def layout_joint_state(data: bytes) -> FixedLayout:
     w = _Walker(data)
     stamp = w.stamp()
     w.string()  # header.frame_id
-    for _ in range(w.u32()):  # name[]
-        w.string()
+    names = tuple(w.string() for _ in range(w.u32()))
     arrays = {"position": w.float64_seq(), "velocity": w.float64_seq(),
               "effort": w.float64_seq()}
     if w.pos != len(data):
         raise ValueError(f"JointState: walked {w.pos} of {len(data)} bytes")
-    return FixedLayout(len(data), stamp, arrays)
+    return FixedLayout(len(data), stamp, arrays, names)
 
 
 def layout_float64_multiarray(data: bytes) -> FixedLayout:
@@ -143,3 +153,109 @@ def decode_fixed(rows: np.ndarray, layout: FixedLayout) -> dict[str, np.ndarray]
         block = np.ascontiguousarray(rows[:, off:off + 8 * count])
         out[name] = block.view("<f8").reshape(rows.shape[0], count).astype(np.float64)
     return out
+
+
+# --------------------------------------------------------------------------- encoding
+#
+# Writing a bag message by message through ``rosbags``' serialiser costs about 150 µs a
+# step for the five messages of a step (most of it the diagnostics' KeyValue objects),
+# more than the closed-loop step itself. The encoders below write the same bytes
+# faster: the fixed-layout topics from a template that ``rosbags`` serialised, the
+# diagnostics with a small string-only CDR writer. ``test/integration/experiments``
+# checks both byte for byte against ``rosbags``' serialiser, and the bag writer can be
+# told to use ``rosbags`` for everything (``write_run_bag(..., serializer="rosbags")``).
+
+
+def encode_fixed(template: bytes, layout: FixedLayout, stamp_ns: np.ndarray | None,
+                 arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """``n`` messages of ``template``'s layout with their stamps and float64 fields set.
+
+    Args:
+        template: One message serialised by ``rosbags`` with the wanted non-numeric
+            content (names, frame id) and array lengths.
+        layout: ``template``'s layout (:func:`layout_joint_state` etc.).
+        stamp_ns: ``(n,)`` int64 stamps, or ``None`` for a type without a stamp.
+        arrays: ``{field: (n, count)}`` values for each float64 field of ``layout``.
+
+    Returns:
+        ``(n, L)`` uint8 matrix, one serialised message per row.
+    """
+    n = next(iter(arrays.values())).shape[0] if arrays else int(np.asarray(stamp_ns).shape[0])
+    rows = np.tile(np.frombuffer(template, dtype=np.uint8), (n, 1))
+    if layout.stamp is not None:
+        if stamp_ns is None:
+            raise ValueError("stamp_ns: this layout has a stamp")
+        stamp = np.asarray(stamp_ns, dtype=np.int64)
+        s = layout.stamp
+        rows[:, s:s + 4] = (stamp // 1_000_000_000).astype("<i4").view(np.uint8).reshape(n, 4)
+        rows[:, s + 4:s + 8] = (stamp % 1_000_000_000).astype("<u4").view(np.uint8).reshape(n, 4)
+    for name, (off, count) in layout.arrays.items():
+        values = np.asarray(arrays.get(name, np.zeros((n, count))), dtype="<f8")
+        if values.shape != (n, count):
+            raise ValueError(f"{name}: expected shape ({n}, {count}), got {values.shape}")
+        rows[:, off:off + 8 * count] = np.ascontiguousarray(values).view(np.uint8).reshape(n, -1)
+    return rows
+
+
+def layout_clock(data: bytes) -> FixedLayout:
+    """Layout of a serialised ``rosgraph_msgs/msg/Clock`` (a bare stamp)."""
+    if bytes(data[:4]) not in _LE_HEADERS or len(data) != 12:
+        raise ValueError("Clock: expected 12 bytes of little-endian CDR")
+    return FixedLayout(12, 4, {})
+
+
+_PADS = (b"", b"\x00", b"\x00\x00", b"\x00\x00\x00")
+_U32 = struct.Struct("<I")
+
+
+def _cdr_string(text: str) -> bytes:
+    """A CDR string without its alignment: uint32 length with the NUL, bytes, NUL."""
+    raw = text.encode("utf-8")
+    return _U32.pack(len(raw) + 1) + raw + b"\x00"
+
+
+def encode_diagnostic_array(stamp_ns: int, level: int, name: str, message: str,
+                            hardware_id: str, values: list[tuple[str, str]],
+                            frame_id: str = "", *,
+                            _cache: dict[str, bytes] | None = None) -> bytes:
+    """A ``diagnostic_msgs/msg/DiagnosticArray`` holding one ``DiagnosticStatus``.
+
+    Same bytes as ``rosbags``' serialiser (little-endian CDR): header stamp and frame
+    id, one status with ``level`` (uint8), ``name``, ``message``, ``hardware_id`` and the
+    ``values`` as ``KeyValue`` string pairs. Every string is 4-aligned relative to the
+    byte after the encapsulation header; nothing else needs alignment.
+    """
+    cache = _cache if _cache is not None else {}
+    parts = [b"\x00\x01\x00\x00",
+             struct.pack("<iI", stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)]
+    pos = 12  # absolute; alignment is relative to 4, which is itself 4-aligned
+    head = [frame_id]
+    for text in head:
+        enc = _cdr_string(text)
+        parts.append(enc)
+        pos += len(enc)
+    pad = -pos & 3
+    parts.append(_PADS[pad] + _U32.pack(1) + struct.pack("<B", level))  # status[] length, level
+    pos += pad + 5
+    for text in (name, message, hardware_id):
+        enc = _cdr_string(text)
+        pad = -pos & 3
+        parts.append(_PADS[pad])
+        parts.append(enc)
+        pos += pad + len(enc)
+    pad = -pos & 3
+    parts.append(_PADS[pad] + _U32.pack(len(values)))
+    pos += pad + 4
+    for key, value in values:
+        enc = cache.get(key)
+        if enc is None:
+            enc = cache[key] = _cdr_string(key)
+        pad = -pos & 3
+        parts.append(_PADS[pad])
+        parts.append(enc)
+        pos += pad + len(enc)
+        raw = value.encode("utf-8")
+        pad = -pos & 3
+        parts.append(_PADS[pad] + _U32.pack(len(raw) + 1) + raw + b"\x00")
+        pos += pad + len(raw) + 5
+    return b"".join(parts)
