@@ -1,6 +1,7 @@
 """The MIMO EPSAC controller: :class:`EpsacController`.
 
-One :meth:`EpsacController.step` per sample ``t``:
+One :meth:`EpsacController.step` per sample ``t`` (:func:`base_update` states it in
+readable form):
 
 1. advance the internal model one sample with the input applied over ``[t−1, t)``
    (the model is driven by the *applied*, saturated inputs, in deviation from ``u_op``);
@@ -11,9 +12,12 @@ One :meth:`EpsacController.step` per sample ``t``:
 4. optimise the moves ``U`` (eqs 5-12) for the configured strategy and constraint mode;
 5. apply ``u(t) = u(t−1) + U_j[0]``, saturated to the input range (and slew limits).
 
-All matrices are built once per configuration (:class:`_Plan`); the work per step does
-not grow with elapsed time. See ``docs/controllers.md`` for the mathematics and the
-paper's typos this code handles on purpose.
+Steps 1-3 are affine in ``z = [s(t−1), history(t−1), u(t−1), y(t), 1]``; the controller
+evaluates them as one precomputed matrix product ``W z``, where ``W`` is built once per
+configuration by applying :func:`base_update` to the unit vectors (so the readable
+function *is* the definition). All matrices and QPs are built once per configuration
+(:class:`_Plan`); the work per step does not grow with elapsed time. The mathematics and
+the paper's typos handled on purpose: ``docs/controllers.md``.
 """
 
 from __future__ import annotations
@@ -46,14 +50,46 @@ from epsac_controller.prediction import (
     move_penalty,
     prediction_matrix,
     selfish_gain,
+    selfish_system,
     solidary_gain,
     solidary_hessian,
 )
-from epsac_controller.qp import FixedQp
+from epsac_controller.qp import INFTY, FixedQp
 
-__all__ = ["EpsacController"]
+__all__ = ["EpsacController", "base_update"]
 
 FloatArray = NDArray[np.float64]
+
+
+def base_update(
+    plan: _Plan,
+    state: FloatArray,
+    history: FloatArray,
+    u_last: FloatArray,
+    y: FloatArray,
+    first: bool,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Steps 1-3 of the module docstring: ``(s(t), history(t), Ȳ)``.
+
+    Args:
+        plan: The configuration's matrices.
+        state: Model state ``s(t−1)`` (``s(0)`` on the first step).
+        history: Disturbance history at ``t−1``, shape ``(n_y, 2L)`` (ignored on the
+            first step).
+        u_last: Absolute input applied over ``[t−1, t)`` (the base scenario), V.
+        y: Measured outputs ``y(t)``.
+        first: First step after a reset: the model is not advanced and the disturbance
+            is taken as constant so far (:func:`~epsac_controller.noise.initial_history`).
+    """
+    du = u_last - plan.u_op
+    s = state if first else plan.model.A @ state + plan.model.B @ du
+    n_now = y - plan.y_op - plan.model.C @ s
+    if first:
+        hist = initial_history(n_now, plan.c_pad, plan.d_pad)
+    else:
+        hist = innovate(history, n_now, plan.c_pad, plan.d_pad)
+    y_base = plan.y_op_rows + plan.phi @ s + plan.gam @ du + plan.psi @ hist.ravel()
+    return s, hist, y_base
 
 
 class _Plan:
@@ -65,10 +101,9 @@ class _Plan:
 
     def __init__(self, cfg: EpsacConfig) -> None:
         self.cfg = cfg
-        n_y = cfg.n_y
+        n_y, n_u = cfg.n_y, cfg.n_u
         self.model: DiscreteModel = discretise_transfer_matrix(cfg.model_num, cfg.model_den, cfg.Ts)
-        horizon = max(cfg.N2)
-        phi, gam = free_response_matrices(self.model, horizon)
+        phi, gam = free_response_matrices(self.model, max(cfg.N2))
         self.rows = block_offsets([b - a + 1 for a, b in zip(cfg.N1, cfg.N2, strict=True)])
         self.cols = block_offsets(list(cfg.Nu))
         self.row_out = np.concatenate(
@@ -83,77 +118,156 @@ class _Plan:
         self.u_op = np.asarray(cfg.u_op, dtype=float)
         self.y_op_rows = self.y_op[self.row_out]
         self.G = prediction_matrix(gam, cfg.N1, cfg.N2, cfg.Nu)
+        self.n_Y, self.n_U = self.G.shape
         self.first = np.array([c.start for c in self.cols])  # index of U_j[0]
         self.col_in = np.concatenate([np.full(nu, j) for j, nu in enumerate(cfg.Nu)])
 
-        # noise filters
+        # disturbance filters
         self.L = history_length(cfg.noise_c, cfg.noise_d)
         self.c_pad = padded(cfg.noise_c, self.L)
         self.d_pad = padded(cfg.noise_d, self.L)
-        n_rows = self.rows[-1].stop
-        self.psi = np.zeros((n_rows, n_y * 2 * self.L))
+        self.psi = np.zeros((self.n_Y, n_y * 2 * self.L))
         for i in range(n_y):
             self.psi[self.rows[i], i * 2 * self.L : (i + 1) * 2 * self.L] = noise_prediction_matrix(
                 cfg.noise_c[i], cfg.noise_d[i], range(cfg.N1[i], cfg.N2[i] + 1), self.L
             )
 
-        # unconstrained optimum (11), solidary and selfish
+        # the affine steps 1-3: out = W z, z = [s, history, u_last, y, 1]
+        ns, nh = self.model.n_states, n_y * 2 * self.L
+        self.n_z = ns + nh + n_u + n_y + 1
+        self.sl_state = slice(0, ns)
+        self.sl_carry = slice(0, ns + nh)  # state and history: carried to the next step
+        self.sl_u = slice(ns + nh, ns + nh + n_u)
+        self.sl_y = slice(ns + nh + n_u, ns + nh + n_u + n_y)
+        self.sl_base = slice(ns + nh, ns + nh + self.n_Y)  # of the output of W
+        self.W = self._affine(first=False)
+        self.W0 = self._affine(first=True)
+
+        # the unconstrained optimum (11)
         self.penalty = move_penalty(cfg.Nu, cfg.move_weight)
         self.K_solidary = solidary_gain(self.G, self.penalty)
         if cfg.strategy == "selfish":
             self.K = selfish_gain(self.G, cfg.N1, cfg.N2, cfg.Nu, cfg.pairing, self.penalty)
         else:
             self.K = self.K_solidary
+        self.K_first = self.K[self.first]
 
         # limits
         self.u_min = np.asarray(cfg.u_min, dtype=float)
         self.u_max = np.asarray(cfg.u_max, dtype=float)
         self.slew = np.asarray(cfg.slew_rate, dtype=float) * cfg.Ts  # V per sample
         self.has_slew = bool(np.any(np.isfinite(self.slew)))
-        self.y_min = np.asarray(cfg.y_min, dtype=float)
-        self.y_max = np.asarray(cfg.y_max, dtype=float)
+        self.slew_q = np.minimum(self.slew, INFTY)
+        # output bounds as OSQP takes them (±INFTY = none)
+        self.y_min = np.clip(np.asarray(cfg.y_min, dtype=float), -INFTY, INFTY)
+        self.y_max = np.clip(np.asarray(cfg.y_max, dtype=float), -INFTY, INFTY)
         self.bounded = [
             bool(math.isfinite(lo) or math.isfinite(hi))
             for lo, hi in zip(cfg.y_min, cfg.y_max, strict=True)
         ]
+        self.has_output_bounds = any(self.bounded)
+        self.ones_per_move = all(nu == 1 for nu in cfg.Nu)
 
-        # the QP (12): moves U, rows [box; slew of limited inputs; bounded outputs' rows]
         self.qp: FixedQp | None = None
         self.game: NashGame | None = None
         if cfg.constraints == "constrained":
             self._build_constrained(cfg)
 
+    def _affine(self, first: bool) -> FloatArray:
+        """Matrix of :func:`base_update` on ``z`` (columns from the unit vectors)."""
+        cfg = self.cfg
+        ns, L = self.model.n_states, self.L
+
+        def f(z: FloatArray) -> FloatArray:
+            s = z[self.sl_state]
+            hist = z[ns : ns + cfg.n_y * 2 * L].reshape(cfg.n_y, 2 * L)
+            s_new, h_new, yb = base_update(self, s, hist, z[self.sl_u], z[self.sl_y], first)
+            return np.concatenate([s_new, h_new.ravel(), yb])
+
+        # f is affine in z without its last (constant-one) entry: probe around zero
+        # with u_last = u_op and y = y_op, where every constant term cancels, then put
+        # the constant part in the last column.
+        origin = np.zeros(self.n_z)
+        origin[self.sl_u] = self.u_op
+        origin[self.sl_y] = self.y_op
+        f0 = f(origin)
+        W = np.zeros((f0.size, self.n_z))
+        for k in range(self.n_z - 1):
+            z = origin.copy()
+            z[k] += 1.0
+            W[:, k] = f(z) - f0
+        W[:, -1] = f0 - W[:, :-1] @ origin[:-1]
+        return W
+
     def _build_constrained(self, cfg: EpsacConfig) -> None:
-        n_U = self.cols[-1].stop
+        """QP (12): rows [box (every move); slew (limited inputs); bounded outputs]."""
+        n_U = self.n_U
         blocks = [np.eye(n_U)]
-        self.slew_cols: list[int] = []  # inputs with a finite slew limit
-        self.slew_mats: list[FloatArray | None] = []
+        # bound of each row, an index into source = [box (n_U), slew (n_u), outputs (n_Y)]
+        index = [np.arange(n_U)]
         for j in range(cfg.n_u):
             if math.isfinite(self.slew[j]):
                 d = np.zeros((cfg.Nu[j], n_U))
                 d[:, self.cols[j]] = difference_matrix(cfg.Nu[j])
                 blocks.append(d)
-                self.slew_cols.append(j)
-                self.slew_mats.append(difference_matrix(cfg.Nu[j]))
-            else:
-                self.slew_mats.append(None)
-        self.out_rows = [i for i in range(cfg.n_y) if self.bounded[i]]
-        for i in self.out_rows:
-            blocks.append(self.G[self.rows[i], :])
-        P = solidary_hessian(self.G, self.penalty)
-        self.qp = FixedQp(P, np.vstack(blocks), cfg.qp_eps, cfg.qp_max_iter)
+                index.append(np.full(cfg.Nu[j], n_U + j))
+        for i in range(cfg.n_y):
+            if self.bounded[i]:
+                blocks.append(self.G[self.rows[i], :])
+                index.append(n_U + cfg.n_u + np.arange(self.rows[i].start, self.rows[i].stop))
+        self.qp_A = np.vstack(blocks)
+        self.qp_index = np.concatenate(index)
+        self.box_only = len(blocks) == 1
+        self.qp = FixedQp(
+            solidary_hessian(self.G, self.penalty), self.qp_A, cfg.qp_eps, cfg.qp_max_iter
+        )
         if cfg.strategy == "selfish":
+            M, E = selfish_system(self.G, cfg.N1, cfg.N2, cfg.Nu, cfg.pairing, self.penalty)
             self.game = NashGame(
                 self.G,
+                M,
+                E,
                 self.rows,
                 self.cols,
                 cfg.pairing,
                 self.penalty,
-                self.slew_mats,
+                [math.isfinite(s) for s in self.slew],
                 self.bounded,
                 cfg.qp_eps,
                 cfg.qp_max_iter,
             )
+            self.game_index = self.game.bound_index(cfg.n_u, self.n_Y)
+
+
+#: Sentinels of ``_Record.active``: counted when the diagnostics are read.
+_COUNT_SATURATED = -1  # clipping: inputs whose request was saturated
+_COUNT_QP_ROWS = -2  # OSQP solution: constraint rows at a bound
+
+
+class _Record:
+    """What a step computed, turned into :class:`EpsacDiagnostics` only when read."""
+
+    __slots__ = (
+        "U",
+        "active",
+        "applied",
+        "bounds",
+        "error",
+        "fallback",
+        "fallbacks",
+        "iterations",
+        "noise",
+        "plan",
+        "qp_solves",
+        "requested",
+        "residual",
+        "solve_time",
+        "status",
+        "step",
+        "step_time",
+        "sweeps",
+        "y_base",
+    )
 
 
 class EpsacController:
@@ -165,6 +279,13 @@ class EpsacController:
     ``step(y, r)`` returns the absolute input voltages to apply over the next sample;
     :attr:`diagnostics` describes the last step; :meth:`reconfigure` changes fields at
     run time without a bump; :meth:`reset` forgets the past.
+
+    Example:
+        >>> from epsac_controller import EpsacConfig, EpsacController
+        >>> ctrl = EpsacController(EpsacConfig(strategy="selfish", constraints="constrained"))
+        >>> v = ctrl.step([0.0, 0.0], [0.1, 0.2])      # volts, within [0, 20] x [-10, 10]
+        >>> ctrl.diagnostics.as_dict()["controller"]
+        'epsac'
     """
 
     def __init__(self, config: EpsacConfig | None = None) -> None:
@@ -182,7 +303,13 @@ class EpsacController:
 
     @property
     def diagnostics(self) -> EpsacDiagnostics:
-        """Diagnostics of the last step (``solver_status="not_started"`` before any)."""
+        """Diagnostics of the last step (``solver_status="not_started"`` before any).
+
+        Built on first access after a step (predicted outputs included), so reading
+        them costs nothing on the control path.
+        """
+        if self._diag is None:
+            self._diag = self._build_diagnostics(self._record)
         return self._diag
 
     @property
@@ -203,7 +330,15 @@ class EpsacController:
     @property
     def last_applied(self) -> FloatArray:
         """The input applied over the current sample (the base of the next step), V."""
-        return self._u_prev.copy()
+        return self._z[self._plan.sl_u].copy()
+
+    @property
+    def last_plan(self) -> tuple[FloatArray, FloatArray]:
+        """``(R − Ȳ, U)`` of the last step: the free error and the optimised moves."""
+        rec = self._record
+        if rec is None:
+            raise ValueError("last_plan: no step has been taken since the last reset")
+        return rec.error.copy(), self._moves(rec).copy()
 
     # ------------------------------------------------------------------ life cycle
     def reset(self, u: ArrayLike | None = None) -> None:
@@ -214,15 +349,22 @@ class EpsacController:
                 default ``u_op``.
         """
         plan = self._plan
-        u_prev = plan.u_op.copy() if u is None else self._vector("u", u, plan.cfg.n_u)
-        self._state = np.zeros(plan.model.n_states)
-        self._propagate = False  # the first step has no previous interval
-        self._history: FloatArray | None = None
-        self._u_prev = u_prev
+        u_prev = plan.u_op.copy() if u is None else _vector("u", u, plan.cfg.n_u)
+        self._z = self._fresh_z(plan, u_prev)
+        if plan.game is not None:
+            plan.game.forget()
+        self._first = True
         self._fallbacks = 0
         self._steps = 0
-        self._last_U = np.zeros(plan.cols[-1].stop)
-        self._diag = self._initial_diagnostics()
+        self._record: _Record | None = None
+        self._diag: EpsacDiagnostics | None = None
+
+    @staticmethod
+    def _fresh_z(plan: _Plan, u_prev: FloatArray) -> FloatArray:
+        z = np.zeros(plan.n_z)
+        z[plan.sl_u] = u_prev
+        z[-1] = 1.0
+        return z
 
     def reconfigure(self, **fields: Any) -> None:
         """Change configuration fields at run time, bumplessly.
@@ -238,40 +380,29 @@ class EpsacController:
         it restarts the model at rest (as :meth:`reset` does, keeping the last applied
         input when the number of inputs is unchanged).
         """
-        old = self._plan.cfg
+        old_plan = self._plan
+        old = old_plan.cfg
         new_cfg = old.replace(**fields)
         plan = _Plan(new_cfg)
         model_changed = any(getattr(old, f) != getattr(new_cfg, f) for f in MODEL_FIELDS)
-        noise_changed = (old.noise_c, old.noise_d) != (new_cfg.noise_c, new_cfg.noise_d)
-        history = self._history
+        u_last = self._z[old_plan.sl_u]
+        u_keep = u_last.copy() if len(u_last) == new_cfg.n_u else plan.u_op.copy()
+        z = self._fresh_z(plan, u_keep)
+        first = self._first
         if model_changed:
-            state = np.zeros(plan.model.n_states)
-            propagate = False
-            history = None
-        else:
-            state, propagate = self._state, self._propagate
-            if noise_changed and history is not None:
-                history = self._rebuilt_history(history, self._plan.L, plan)
-        u_prev = self._u_prev if len(self._u_prev) == new_cfg.n_u else plan.u_op.copy()
+            first = True
+        elif not first:
+            z[plan.sl_state] = self._z[old_plan.sl_state]
+            hist = self._z[old_plan.sl_carry][old_plan.model.n_states :].reshape(
+                old.n_y, 2 * old_plan.L
+            )
+            if (old.noise_c, old.noise_d) != (new_cfg.noise_c, new_cfg.noise_d):
+                hist = _rebuilt_history(hist, old_plan.L, plan)
+            z[plan.model.n_states : plan.sl_carry.stop] = hist.ravel()
         # commit
-        self._plan = plan
-        self._state, self._propagate, self._history, self._u_prev = (
-            state,
-            propagate,
-            history,
-            u_prev,
-        )
-        self._last_U = np.zeros(plan.cols[-1].stop)
-
-    @staticmethod
-    def _rebuilt_history(history: FloatArray, old_len: int, plan: _Plan) -> FloatArray:
-        """History for new noise filters, replaying the stored ``n`` (oldest first)."""
-        n_values = history[:, :old_len]  # n(t), n(t-1), ...
-        seq = n_values[:, ::-1]
-        new = initial_history(seq[:, 0], plan.c_pad, plan.d_pad)
-        for k in range(1, seq.shape[1]):
-            new = innovate(new, seq[:, k], plan.c_pad, plan.d_pad)
-        return new
+        self._plan, self._z, self._first = plan, z, first
+        if self._record is None:
+            self._diag = None  # "not_started" diagnostics of the new configuration
 
     # ------------------------------------------------------------------ the step
     def step(self, y: ArrayLike, r: ArrayLike, *, u_prev: ArrayLike | None = None) -> FloatArray:
@@ -286,254 +417,265 @@ class EpsacController:
                 what this controller returned (e.g. an external limiter), V.
 
         Returns:
-            The absolute inputs to apply over ``[t, t+1)``, V, within the input range.
+            The absolute inputs to apply over ``[t, t+1)``, V, within the input range
+            (and the slew limits).
 
         Raises:
             ValueError: ``y``, ``r`` or ``u_prev`` of the wrong shape or not finite
-                (nothing is changed).
+                (the controller is left unchanged).
         """
         t0 = time.perf_counter()
         plan = self._plan
-        cfg = plan.cfg
-        y = self._vector("y", y, cfg.n_y)
-        R = self._reference_rows(r)
-        u_last = self._u_prev if u_prev is None else self._vector("u_prev", u_prev, cfg.n_u)
+        z = self._z.copy()
+        yv = np.asarray(y, dtype=float)
+        if yv.shape != (plan.cfg.n_y,):
+            _vector("y", y, plan.cfg.n_y)  # raises with the reason
+        z[plan.sl_y] = yv
+        if u_prev is not None:
+            z[plan.sl_u] = _vector("u_prev", u_prev, plan.cfg.n_u)
+        out = (plan.W0 if self._first else plan.W) @ z
+        y_base = out[plan.sl_base]
+        error = self._reference_rows(r) - y_base
+        if not math.isfinite(error.sum()):
+            _vector("y", y, plan.cfg.n_y)
+            _reference_check(r)
+            raise ValueError("y: the measurement makes the prediction overflow")
+        u_last = z[plan.sl_u]
 
-        # 1. model, driven by the applied input over the last interval
-        du_last = u_last - plan.u_op
-        state = (
-            plan.model.A @ self._state + plan.model.B @ du_last if self._propagate else self._state
-        )
-        x = plan.model.C @ state
-        # 2. disturbance estimate and its filter history
-        n_now = y - plan.y_op - x
-        if self._history is None:
-            history = initial_history(n_now, plan.c_pad, plan.d_pad)
-        else:
-            history = innovate(self._history, n_now, plan.c_pad, plan.d_pad)
-        # 3. base prediction over every output's horizon
-        y_base = plan.y_op_rows + plan.phi @ state + plan.gam @ du_last + plan.psi @ history.ravel()
-        error = R - y_base
-        # 4. the moves
         t1 = time.perf_counter()
-        U, status, iters, sweeps, residual, active, n_qp, fallback = self._optimise(
-            error, y_base, u_last
-        )
+        rec = _Record()
+        rec.plan, rec.error, rec.y_base = plan, error, y_base
+        if plan.cfg.constraints == "clipping":
+            requested = u_last + plan.K_first @ error
+            rec.U, rec.status, rec.iterations, rec.sweeps = None, "unconstrained", 0, 0
+            rec.residual, rec.active, rec.qp_solves, rec.fallback = 0.0, _COUNT_SATURATED, 0, ""
+        else:
+            U = self._constrained(rec, error, y_base, u_last)
+            requested = u_last + U[plan.first]
         solve_time = time.perf_counter() - t1
-        # 5. the applied input
-        requested = u_last + U[plan.first]
-        lo, hi = self._limits(u_last)
+
+        if plan.has_slew:
+            lo = np.maximum(plan.u_min, u_last - plan.slew)
+            hi = np.minimum(plan.u_max, u_last + plan.slew)
+        else:
+            lo, hi = plan.u_min, plan.u_max
         applied = np.minimum(np.maximum(requested, lo), hi)
-        if cfg.constraints == "clipping":
-            active = int(np.count_nonzero(applied != requested))
 
         # commit
-        self._state = state
-        self._propagate = True
-        self._history = history
-        self._u_prev = applied
-        self._last_U = U
+        z[plan.sl_carry] = out[plan.sl_carry]
+        z[plan.sl_u] = applied
+        self._z = z
+        self._first = False
         self._steps += 1
-        if fallback:
+        if rec.fallback:
             self._fallbacks += 1
-        predicted = y_base + plan.G @ U
-        self._diag = EpsacDiagnostics(
-            strategy=cfg.strategy,
-            constraints=cfg.constraints,
-            requested=requested,
-            applied=applied.copy(),
-            predicted=tuple(predicted[s] for s in plan.rows),
-            noise=n_now,
-            solve_time_s=solve_time,
-            step_time_s=time.perf_counter() - t0,
-            solver_status=status,
-            iterations=iters,
-            nash_iterations=sweeps,
-            nash_residual=residual,
-            active_constraints=active,
-            qp_solved=n_qp,
-            fallback=fallback,
-            fallbacks=self._fallbacks,
-            step=self._steps,
-            output_names=cfg.output_names,
-            input_names=cfg.input_names,
-        )
+        rec.noise = out[plan.model.n_states : plan.sl_carry.stop : 2 * plan.L]
+        rec.requested, rec.applied = requested, applied
+        rec.solve_time, rec.step, rec.fallbacks = solve_time, self._steps, self._fallbacks
+        self._record = rec
+        self._diag = None
+        rec.step_time = time.perf_counter() - t0
         return applied.copy()
 
-    def _limits(self, u_last: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Bounds on the applied input: range, and slew around the last input."""
-        plan = self._plan
-        if not plan.has_slew:
-            return plan.u_min, plan.u_max
-        return (
-            np.maximum(plan.u_min, u_last - plan.slew),
-            np.minimum(plan.u_max, u_last + plan.slew),
-        )
-
-    def _optimise(
-        self, error: FloatArray, y_base: FloatArray, u_last: FloatArray
-    ) -> tuple[FloatArray, str, int, int, float, int, int, str]:
-        """``(U, status, iterations, sweeps, residual, active, qp_solves, fallback)``."""
+    def _constrained(
+        self, rec: _Record, error: FloatArray, y_base: FloatArray, u_last: FloatArray
+    ) -> FloatArray:
+        """The moves of the constrained modes; fills ``rec``'s solver fields."""
         plan = self._plan
         cfg = plan.cfg
         U_free = plan.K @ error
-        if cfg.constraints == "clipping":
-            return U_free, "unconstrained", 0, 0, 0.0, 0, 0, ""
-
-        box_lo = (plan.u_min - u_last)[plan.col_in]
-        box_hi = (plan.u_max - u_last)[plan.col_in]
+        if plan.ones_per_move:
+            box_lo, box_hi = plan.u_min - u_last, plan.u_max - u_last
+        else:
+            box_lo = (plan.u_min - u_last)[plan.col_in]
+            box_hi = (plan.u_max - u_last)[plan.col_in]
+        rec.sweeps, rec.residual = 0, 0.0
         if cfg.strategy == "selfish":
             assert plan.game is not None
-            box, slew, outb = self._player_bounds(box_lo, box_hi, y_base)
+            if plan.box_only:  # the game's rows are the moves, in input order
+                lower, upper = box_lo, box_hi
+            else:
+                lower, upper = self._row_bounds(plan.game_index, box_lo, box_hi, y_base)
             res: NashResult = plan.game.solve(
-                error, U_free, box, slew, outb, cfg.nash_tol, cfg.nash_max_iter
+                error, U_free, lower, upper, cfg.nash_tol, cfg.nash_max_iter
             )
-            n_qp = res.sweeps * len(plan.game.players)
+            rec.sweeps, rec.residual = res.sweeps + res.active_set_iterations, res.residual
+            rec.iterations, rec.qp_solves, rec.active = res.iterations, res.qp_solves, res.active
             if res.converged:
-                status = "interior" if res.status == "interior" else "nash_converged"
-                return res.U, status, res.iterations, res.sweeps, res.residual, res.active, n_qp, ""
-            # documented fallback 1: the constrained solidary QP
-            U, ok, qp_status, iters, active, called = self._solidary_qp(
-                error, y_base, box_lo, box_hi
-            )
-            reason = f"nash_{res.status} (residual {res.residual:.3g} V)"
-            if ok:
-                return (
-                    U,
-                    "fallback_solidary",
-                    res.iterations + iters,
-                    res.sweeps,
-                    res.residual,
-                    active,
-                    n_qp + called,
-                    reason,
+                rec.status = {"interior": "interior", "certified": "nash_certified"}.get(
+                    res.status, "nash_converged"
                 )
-            return (
-                self._clipped(U_free, u_last),
-                "fallback_clipping",
-                res.iterations + iters,
-                res.sweeps,
-                res.residual,
-                0,
-                n_qp + called,
-                f"{reason}; qp_{qp_status}",
-            )
-
-        U, ok, qp_status, iters, active, called = self._solidary_qp(error, y_base, box_lo, box_hi)
-        if ok:
-            return U, ("interior" if not called else "solved"), iters, 0, 0.0, active, called, ""
-        # documented fallback: the unconstrained optimum, saturated (clipping)
-        return (
-            self._clipped(U_free, u_last),
-            "fallback_clipping",
-            iters,
-            0,
-            0.0,
-            0,
-            called,
-            f"qp_{qp_status}",
-        )
+                rec.fallback = ""
+                rec.U = res.U
+                return res.U
+            # documented fallback: the constrained solidary QP (then clipping)
+            reason = f"nash_{res.status} (residual {res.residual:.3g} V)"
+            U = self._solidary_qp(rec, plan.K_solidary @ error, error, y_base, box_lo, box_hi)
+            rec.iterations += res.iterations
+            rec.qp_solves += res.qp_solves
+            if rec.status != "fallback_clipping":
+                rec.status = "fallback_solidary"
+                rec.fallback = reason
+            else:
+                rec.fallback = f"{reason}; {rec.fallback}"
+            return U
+        U = self._solidary_qp(rec, U_free, error, y_base, box_lo, box_hi)
+        return U
 
     def _solidary_qp(
-        self, error: FloatArray, y_base: FloatArray, box_lo: FloatArray, box_hi: FloatArray
-    ) -> tuple[FloatArray, bool, str, int, int, int]:
-        """QP (12) for the solidary cost: ``(U, ok, status, iterations, active, called)``."""
+        self,
+        rec: _Record,
+        U_free: FloatArray,
+        error: FloatArray,
+        y_base: FloatArray,
+        box_lo: FloatArray,
+        box_hi: FloatArray,
+    ) -> FloatArray:
+        """QP (12) for the solidary cost; fallback: the clipped unconstrained optimum."""
         plan = self._plan
         assert plan.qp is not None
-        lowers, uppers = [box_lo], [box_hi]
-        for j in plan.slew_cols:
-            n = plan.cfg.Nu[j]
-            lowers.append(np.full(n, -plan.slew[j]))
-            uppers.append(np.full(n, plan.slew[j]))
-        for i in plan.out_rows:
-            rows = plan.rows[i]
-            lowers.append(plan.y_min[i] - y_base[rows])
-            uppers.append(plan.y_max[i] - y_base[rows])
-        lower = np.concatenate(lowers) if len(lowers) > 1 else box_lo
-        upper = np.concatenate(uppers) if len(uppers) > 1 else box_hi
-        res = plan.qp.solve(-(plan.G.T @ error), lower, upper)
-        return res.x, res.ok, res.status, res.iterations, res.active, int(res.called_solver)
+        rec.fallback = ""
+        if plan.box_only:
+            lower, upper = box_lo, box_hi
+            inside = bool((U_free >= lower).all() and (U_free <= upper).all())
+        else:
+            lower, upper = self._row_bounds(plan.qp_index, box_lo, box_hi, y_base)
+            ax = plan.qp_A @ U_free
+            inside = bool((ax >= lower).all() and (ax <= upper).all())
+        if inside:
+            rec.status, rec.iterations, rec.active, rec.qp_solves = "interior", 0, 0, 0
+            rec.U = U_free
+            return U_free
+        res = plan.qp.solve_osqp(-(plan.G.T @ error), lower, upper)
+        rec.iterations, rec.qp_solves = res.iterations, 1
+        if res.ok:
+            rec.status, rec.active, rec.U = "solved", _COUNT_QP_ROWS, res.x
+            rec.bounds = (lower, upper)
+            return res.x
+        U = np.minimum(np.maximum(U_free, box_lo), box_hi)
+        rec.status, rec.active, rec.U = "fallback_clipping", 0, U
+        rec.fallback = f"qp_{res.status}"
+        return U
 
-    def _player_bounds(self, box_lo: FloatArray, box_hi: FloatArray, y_base: FloatArray):
+    def _row_bounds(
+        self, index: FloatArray, box_lo: FloatArray, box_hi: FloatArray, y_base: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Bounds of constraint rows from ``source = [box, slew, outputs]`` (by index)."""
         plan = self._plan
-        box, slew, outb = [], [], []
-        for j in range(plan.cfg.n_u):
-            c = plan.cols[j]
-            box.append((box_lo[c], box_hi[c]))
-            if math.isfinite(plan.slew[j]):
-                n = plan.cfg.Nu[j]
-                slew.append((np.full(n, -plan.slew[j]), np.full(n, plan.slew[j])))
-            else:
-                slew.append(None)
-        for i in range(plan.cfg.n_y):
-            rows = plan.rows[i]
-            outb.append((plan.y_min[i] - y_base[rows], plan.y_max[i] - y_base[rows]))
-        return box, slew, outb
+        y_lo = plan.y_min[plan.row_out] - y_base
+        y_hi = plan.y_max[plan.row_out] - y_base
+        lo_src = np.concatenate([box_lo, -plan.slew_q, y_lo])
+        hi_src = np.concatenate([box_hi, plan.slew_q, y_hi])
+        return lo_src[index], hi_src[index]
 
-    def _clipped(self, U: FloatArray, u_last: FloatArray) -> FloatArray:
-        """The moves ``U`` with every future input saturated to the range."""
-        plan = self._plan
-        lo = (plan.u_min - u_last)[plan.col_in]
-        hi = (plan.u_max - u_last)[plan.col_in]
-        return np.minimum(np.maximum(U, lo), hi)
+    # ------------------------------------------------------------------ diagnostics
+    @staticmethod
+    def _moves(rec: _Record) -> FloatArray:
+        if rec.U is None:
+            rec.U = rec.plan.K @ rec.error
+        return rec.U
+
+    def _build_diagnostics(self, rec: _Record | None) -> EpsacDiagnostics:
+        plan = self._plan if rec is None else rec.plan
+        cfg = plan.cfg
+        if rec is None:
+            u = self._z[plan.sl_u].copy()
+            return EpsacDiagnostics(
+                strategy=cfg.strategy,
+                constraints=cfg.constraints,
+                requested=u,
+                applied=u.copy(),
+                predicted=tuple(
+                    np.full(s.stop - s.start, plan.y_op[i]) for i, s in enumerate(plan.rows)
+                ),
+                noise=np.zeros(cfg.n_y),
+                solve_time_s=0.0,
+                step_time_s=0.0,
+                solver_status="not_started",
+                iterations=0,
+                nash_iterations=0,
+                nash_residual=0.0,
+                active_constraints=0,
+                qp_solved=0,
+                fallback="",
+                fallbacks=self._fallbacks,
+                step=0,
+                output_names=cfg.output_names,
+                input_names=cfg.input_names,
+            )
+        predicted = rec.y_base + plan.G @ self._moves(rec)
+        active = rec.active
+        if active == _COUNT_SATURATED:
+            active = int(np.count_nonzero(rec.applied != rec.requested))
+        elif active == _COUNT_QP_ROWS:
+            assert plan.qp is not None
+            active = plan.qp.count_active(rec.U, *rec.bounds)
+        return EpsacDiagnostics(
+            strategy=cfg.strategy,
+            constraints=cfg.constraints,
+            requested=rec.requested.copy(),
+            applied=rec.applied.copy(),
+            predicted=tuple(predicted[s] for s in plan.rows),
+            noise=np.array(rec.noise),
+            solve_time_s=rec.solve_time,
+            step_time_s=rec.step_time,
+            solver_status=rec.status,
+            iterations=rec.iterations,
+            nash_iterations=rec.sweeps,
+            nash_residual=rec.residual,
+            active_constraints=active,
+            qp_solved=rec.qp_solves,
+            fallback=rec.fallback,
+            fallbacks=rec.fallbacks,
+            step=rec.step,
+            output_names=cfg.output_names,
+            input_names=cfg.input_names,
+        )
 
     # ------------------------------------------------------------------ helpers
     def _reference_rows(self, r: ArrayLike) -> FloatArray:
         plan = self._plan
         n_y = plan.cfg.n_y
-        try:
-            ref = np.asarray(r, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"r: expected numbers, got {r!r}") from None
-        if ref.ndim == 1 and ref.shape == (n_y,):
-            if not np.all(np.isfinite(ref)):
-                raise ValueError(f"r: must be finite, got {ref}")
+        ref = r if isinstance(r, np.ndarray) else _array("r", r)
+        if ref.shape == (n_y,):
             return ref[plan.row_out]
         if ref.ndim == 2 and ref.shape[1] == n_y and ref.shape[0] >= 1:
-            if not np.all(np.isfinite(ref)):
+            if not np.isfinite(ref).all():
                 raise ValueError("r: the reference trajectory must be finite")
             idx = np.minimum(plan.row_k, ref.shape[0]) - 1
-            return ref[idx, plan.row_out]
+            return ref[idx, plan.row_out].astype(float)
         raise ValueError(
             f"r: expected shape ({n_y},) or (H, {n_y}) (a trajectory r(t+1)…r(t+H)), "
-            f"got {ref.shape}"
+            f"got {np.shape(ref)}"
         )
 
-    @staticmethod
-    def _vector(name: str, value: ArrayLike, size: int) -> FloatArray:
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name}: expected {size} numbers, got {value!r}") from None
-        if arr.shape != (size,):
-            raise ValueError(f"{name}: expected shape ({size},), got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{name}: must be finite, got {arr}")
-        return arr
 
-    def _initial_diagnostics(self) -> EpsacDiagnostics:
-        plan = self._plan
-        cfg = plan.cfg
-        return EpsacDiagnostics(
-            strategy=cfg.strategy,
-            constraints=cfg.constraints,
-            requested=self._u_prev.copy(),
-            applied=self._u_prev.copy(),
-            predicted=tuple(
-                np.zeros(s.stop - s.start) + plan.y_op[i] for i, s in enumerate(plan.rows)
-            ),
-            noise=np.zeros(cfg.n_y),
-            solve_time_s=0.0,
-            step_time_s=0.0,
-            solver_status="not_started",
-            iterations=0,
-            nash_iterations=0,
-            nash_residual=0.0,
-            active_constraints=0,
-            qp_solved=0,
-            fallback="",
-            fallbacks=0,
-            step=0,
-            output_names=cfg.output_names,
-            input_names=cfg.input_names,
-        )
+def _rebuilt_history(history: FloatArray, old_len: int, plan: _Plan) -> FloatArray:
+    """History for new noise filters, replaying the stored ``n`` (oldest first)."""
+    seq = history[:, :old_len][:, ::-1]  # n(t-L+1) ... n(t)
+    new = initial_history(seq[:, 0], plan.c_pad, plan.d_pad)
+    for k in range(1, seq.shape[1]):
+        new = innovate(new, seq[:, k], plan.c_pad, plan.d_pad)
+    return new
+
+
+def _array(name: str, value: ArrayLike) -> FloatArray:
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected numbers, got {value!r}") from None
+
+
+def _reference_check(r: ArrayLike) -> None:
+    ref = _array("r", r)
+    if not np.isfinite(ref).all():
+        raise ValueError(f"r: must be finite, got {ref.tolist()}")
+
+
+def _vector(name: str, value: ArrayLike, size: int) -> FloatArray:
+    arr = _array(name, value)
+    if arr.shape != (size,):
+        raise ValueError(f"{name}: expected shape ({size},), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name}: must be finite, got {arr.tolist()}")
+    return arr

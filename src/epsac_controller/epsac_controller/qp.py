@@ -25,7 +25,7 @@ import osqp
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-__all__ = ["OSQP_STATUS", "FixedQp", "QpResult"]
+__all__ = ["INFTY", "OSQP_STATUS", "FixedQp", "QpResult"]
 
 FloatArray = NDArray[np.float64]
 
@@ -44,7 +44,8 @@ OSQP_STATUS: dict[int, str] = {
     11: "unsolved",
 }
 _SOLVED = 1
-_INFTY = 1e30  # OSQP_INFTY: bounds beyond it mean "none"
+#: OSQP_INFTY: bounds at or beyond it mean "none".
+INFTY = 1e30
 
 
 @dataclass(frozen=True)
@@ -57,7 +58,8 @@ class QpResult:
         status: ``"interior"`` (unconstrained minimiser feasible, OSQP not called) or
             an OSQP status name (:data:`OSQP_STATUS`).
         iterations: OSQP's ADMM iterations (0 when not called).
-        active: Number of constraint rows at a bound (within the tolerance).
+        active: Number of constraint rows at a bound (within the tolerance); ``-1``
+            when not counted (:meth:`FixedQp.count_active`).
         called_solver: Whether OSQP ran.
     """
 
@@ -124,27 +126,36 @@ class FixedQp:
         return int(np.count_nonzero(hit))
 
     def solve(self, q: FloatArray, lower: FloatArray, upper: FloatArray) -> QpResult:
-        """Solve with the given vectors (``±inf`` bounds allowed)."""
+        """Solve with the given vectors (bounds beyond ``±1e30`` mean "none").
+
+        Returns the unconstrained minimiser without calling OSQP when it is feasible.
+        """
         x0 = self._neg_p_inv @ q
         ax = self.A @ x0
         if np.all(ax >= lower) and np.all(ax <= upper):
             return QpResult(x0, True, "interior", 0, 0, False)
-        lo = np.maximum(lower, -_INFTY)
-        hi = np.minimum(upper, _INFTY)
+        return self.solve_osqp(q, lower, upper)
+
+    def solve_osqp(self, q: FloatArray, lower: FloatArray, upper: FloatArray) -> QpResult:
+        """Solve with OSQP (vectors updated, warm start from the last solution).
+
+        Bounds beyond ``±1e30`` (OSQP_INFTY) mean "none". ``active`` is left at ``-1``
+        (count it with :meth:`count_active` when needed: it is not on the control path).
+        """
         if self._ext is not None:
-            self._ext.update_data_vec(q=q, l=lo, u=hi)
-            self._ext.solve()
-            info = self._ext.info
-            status_val = int(info.status_val)
-            iterations = int(info.iter)
-            x = np.array(self._ext.solution.x, dtype=float)
+            ext = self._ext
+            ext.update_data_vec(q=q, l=lower, u=upper)
+            ext.solve()
+            info = ext.info
+            status_val = info.status_val
+            iterations = info.iter
+            x = np.array(ext.solution.x)
         else:  # pragma: no cover - only without the extension attribute
-            self._solver.update(q=q, l=lo, u=hi)
+            self._solver.update(q=q, l=lower, u=upper)
             res = self._solver.solve(raise_error=False)
-            status_val = int(res.info.status_val)
-            iterations = int(res.info.iter)
+            status_val = res.info.status_val
+            iterations = res.info.iter
             x = np.array(res.x, dtype=float)
-        ok = status_val == _SOLVED and bool(np.all(np.isfinite(x)))
-        status = OSQP_STATUS.get(status_val, f"osqp_status_{status_val}")
-        active = self.count_active(x, lower, upper) if ok else 0
-        return QpResult(x, ok, status, iterations, active, True)
+        ok = status_val == _SOLVED
+        status = "solved" if ok else OSQP_STATUS.get(int(status_val), f"osqp_{status_val}")
+        return QpResult(x, ok, status, int(iterations), -1, True)
