@@ -112,23 +112,6 @@ def _diag_level(diag: Mapping[str, Any]) -> int:
         return 0
 
 
-def _default_qos() -> list[Any]:
-    from rosbags.interfaces import (
-        Qos,
-        QosDurability,
-        QosHistory,
-        QosLiveliness,
-        QosReliability,
-        QosTime,
-    )
-
-    infinite = QosTime(sec=2147483647, nsec=4294967295)
-    return [Qos(history=QosHistory.KEEP_LAST, depth=10, reliability=QosReliability.RELIABLE,
-                durability=QosDurability.VOLATILE, deadline=infinite, lifespan=infinite,
-                liveliness=QosLiveliness.AUTOMATIC, liveliness_lease_duration=infinite,
-                avoid_ros_namespace_conventions=False)]
-
-
 def _change_indices(values: np.ndarray) -> list[int]:
     """Indices of the rows that differ from the previous row (and row 0)."""
     if values.shape[0] == 0:
@@ -277,12 +260,12 @@ def write_run_bag(path: str | Path, run: RunData, diagnostics: Sequence[Mapping[
         "/motor_voltages": {k: j for j, k in enumerate(cmd_steps)},
     }
     ts = typestore()
-    qos = _default_qos()
     writer = Writer(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     try:
-        conns = {topic: writer.add_connection(topic, msgtype, typestore=ts,
-                                              offered_qos_profiles=qos)
+        # No offered QoS profiles are recorded: every topic of the graph uses the default
+        # (reliable, volatile, keep last 10), which is what a player falls back to.
+        conns = {topic: writer.add_connection(topic, msgtype, typestore=ts)
                  for topic, msgtype in TOPIC_TYPES.items()}
         write = writer.write
         c_clock, c_sp, c_dist = conns["/clock"], conns["/setpoint"], conns["/disturbance"]

@@ -33,7 +33,6 @@ __all__ = [
     "CONVENTIONS",
     "INPUTS",
     "SATURATION_TOL_V",
-    "StepResponse",
     "error_indices",
     "input_metrics",
     "run_metrics",
@@ -83,10 +82,6 @@ def error_indices(t: np.ndarray, e: np.ndarray, *, t0: float, Ts: float,
     raise ValueError(f"convention: {convention!r} is not one of {', '.join(CONVENTIONS)}")
 
 
-class StepResponse(dict):
-    """Step-response figures of one axis (a ``dict`` so it goes to JSON as it is)."""
-
-
 def _crossing(t: np.ndarray, s: np.ndarray, level: float) -> float | None:
     """First time the normalised response ``s`` reaches ``level`` (interpolated)."""
     above = np.nonzero(s >= level)[0]
@@ -100,7 +95,7 @@ def _crossing(t: np.ndarray, s: np.ndarray, level: float) -> float | None:
 
 
 def step_response(t: np.ndarray, y: np.ndarray, r: np.ndarray, *, k_step: int,
-                  r_before: float, band: float = 0.02) -> StepResponse:
+                  r_before: float, band: float = 0.02) -> dict[str, Any]:
     """Overshoot, rise and settling time of ``y`` after a setpoint step.
 
     Args:
@@ -136,7 +131,7 @@ def step_response(t: np.ndarray, y: np.ndarray, r: np.ndarray, *, k_step: int,
         d0, d1 = abs(s[k] - 1.0), abs(s[k + 1] - 1.0)
         frac = (d0 - band) / (d0 - d1) if d0 != d1 else 1.0
         settling = float(t[k] + frac * (t[k + 1] - t[k]) - t[0])
-    return StepResponse(
+    return dict(
         step_time_s=float(t[0]), step_index=int(k_step), from_rad=float(r_before),
         to_rad=r_after, overshoot_pct=100.0 * overshoot, overshoot_rad=overshoot * abs(delta),
         rise_time_s=rise, settling_time_s=settling,
@@ -161,21 +156,24 @@ def input_metrics(command: np.ndarray, requested: np.ndarray, *, Ts: float,
     """Control-effort figures of one input over a window.
 
     ``rms_v``: RMS of the applied voltage; ``total_variation_v``: ``Σ|V_k - V_k-1|``
-    (control activity); ``peak_applied_v`` / ``peak_requested_v``: the signed value of
-    largest magnitude; ``time_saturated_s``: time at a limit (within
-    :data:`SATURATION_TOL_V`); ``time_clipped_s``: time the requested voltage differs
-    from the applied one (clipping active).
+    (control activity); ``min_applied_v`` / ``max_applied_v``; ``peak_applied_v`` /
+    ``peak_requested_v``: the signed value of largest magnitude; ``time_saturated_s``:
+    time at a limit (within :data:`SATURATION_TOL_V`); ``time_clipped_s``: time the
+    requested voltage differs from the applied one (clipping active).
     """
     v = np.asarray(command, dtype=float)
     req = np.asarray(requested, dtype=float)
     if v.size == 0:
-        return {"rms_v": None, "total_variation_v": None, "peak_applied_v": None,
-                "peak_requested_v": None, "time_saturated_s": None, "time_clipped_s": None}
+        return {"rms_v": None, "total_variation_v": None, "min_applied_v": None,
+                "max_applied_v": None, "peak_applied_v": None, "peak_requested_v": None,
+                "time_saturated_s": None, "time_clipped_s": None}
     at_limit = (np.abs(v - v_min) <= SATURATION_TOL_V) | (np.abs(v - v_max) <= SATURATION_TOL_V)
     known = np.isfinite(req)
     out: dict[str, float | None] = {
         "rms_v": float(np.sqrt(np.mean(v * v))),
         "total_variation_v": float(np.sum(np.abs(np.diff(v)))),
+        "min_applied_v": float(np.min(v)),
+        "max_applied_v": float(np.max(v)),
         "peak_applied_v": float(v[int(np.argmax(np.abs(v)))]),
         "time_saturated_s": float(Ts * np.count_nonzero(at_limit)),
     }

@@ -139,6 +139,7 @@ def test_input_metrics_saturation_clipping_and_peaks():
     assert out["time_clipped_s"] == pytest.approx(2 * TS)
     assert out["peak_requested_v"] == -120.0
     assert out["peak_applied_v"] == 20.0
+    assert (out["min_applied_v"], out["max_applied_v"]) == (11.0, 20.0)
     assert out["total_variation_v"] == pytest.approx(2 + 0 + 1 + 8)
     assert out["rms_v"] == pytest.approx(math.sqrt(np.mean(v**2)))
     unknown = input_metrics(v, np.full(5, np.nan), Ts=TS, v_min=0.0, v_max=20.0)

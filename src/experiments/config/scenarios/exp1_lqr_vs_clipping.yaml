@@ -32,5 +32,3 @@ windows:
   yaw_step_12s: [12.0, 25.0]
   yaw_step_25s: [25.0, 35.0]
   yaw_disturbance: [35.0, 50.0]
-table2_window: yaw_step_25s
-zoom_window: yaw_step_25s

@@ -1,0 +1,41 @@
+"""Recording a finished run: its bag directory (rosbag2 + MCAP) and its ``run.yaml``."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import yaml
+
+from experiments.bag import write_run_bag
+from experiments.runner import RunResult
+
+__all__ = ["CONTROLLER_NODES", "record_run"]
+
+#: ``DiagnosticStatus.name`` per controller type: the node that would publish it.
+CONTROLLER_NODES = {"epsac": "epsac_controller", "lqr": "lqr_controller"}
+
+
+def record_run(result: RunResult, bags_dir: str | Path) -> Path:
+    """Write ``bags_dir/<run>/`` (``metadata.yaml``, ``<run>.mcap``, ``run.yaml``).
+
+    ``run.yaml`` holds the resolved scenario (this controller only, with its full
+    configuration and every plant value), so the run can be repeated
+    (``heli-experiments run BAGDIR``) and re-analysed from the directory alone.
+
+    Returns:
+        The bag directory. Nothing is left behind if writing fails.
+    """
+    path = Path(bags_dir) / result.name
+    write_run_bag(path, result.data, result.diagnostics,
+                  controller_node=CONTROLLER_NODES.get(result.controller.type, "controller"))
+    try:
+        text = yaml.safe_dump(result.run_yaml(), sort_keys=False, default_flow_style=None,
+                              width=100, allow_unicode=True)
+        (path / "run.yaml").write_text(
+            "# Written by heli-experiments: everything needed to repeat and re-analyse this"
+            " run.\n" + text, encoding="utf-8")
+    except BaseException:
+        shutil.rmtree(path, ignore_errors=True)
+        raise
+    return path

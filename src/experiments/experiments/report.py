@@ -1,0 +1,279 @@
+"""``report.md``: our Table II beside the paper's, ratios, orderings, amplitudes, figures.
+
+Every number in the report is read from the ``metrics.json`` document (which is computed
+from the bags); the report names the command that made it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+__all__ = ["markdown_tables", "ordering", "render_report"]
+
+INDICES: tuple[str, str, str] = ("ISE", "IAE", "ITAE")
+_SHORT = {"solidary-clipping": "solidary clipping", "selfish-constrained": "selfish constrained",
+          "solidary-constrained": "solidary constrained"}
+
+
+def ordering(values: Mapping[str, float]) -> list[str]:
+    """Controller names sorted from the smallest to the largest value."""
+    return sorted(values, key=lambda k: values[k])
+
+
+def _fmt(value: Any, digits: int = 4) -> str:
+    if value is None:
+        return "—"
+    if isinstance(value, float):
+        if math.isnan(value):
+            return "—"
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def _deg(rad: float) -> str:
+    return f"{math.degrees(rad):.1f}°"
+
+
+def _order_text(names: Sequence[str]) -> str:
+    return " < ".join(_SHORT.get(n, n) for n in names)
+
+
+def markdown_tables(doc: Mapping[str, Any], *, window: str | None = None) -> str:
+    """Per-run markdown tables of the error indices (both conventions) and step/effort figures.
+
+    ``window`` selects one window name (default: every window of each run).
+    """
+    lines: list[str] = []
+    for name, run in doc["runs"].items():
+        for wname, w in run["windows"].items():
+            if window is not None and wname != window:
+                continue
+            lines.append(f"### {name} — window `{wname}` [{w['t0']:g}, {w['t1']:g}) s,"
+                         f" {w['samples']} samples")
+            lines.append("")
+            lines.append("| convention | axis | ISE | IAE | ITAE |")
+            lines.append("|---|---|---:|---:|---:|")
+            for conv, per_axis in w["indices"].items():
+                for axis in ("pitch", "yaw", "total"):
+                    v = per_axis[axis]
+                    lines.append(f"| {conv} | {axis} | {_fmt(v['ISE'])} | {_fmt(v['IAE'])} |"
+                                 f" {_fmt(v['ITAE'])} |")
+            lines.append("")
+            lines.append("| axis | step | overshoot % | rise 10-90 % (s) | settling 2 % (s) |"
+                         " steady-state error (rad) | max \\|e\\| (rad) |")
+            lines.append("|---|---|---:|---:|---:|---:|---:|")
+            for axis, a in w["axes"].items():
+                st = a["step"]
+                step = "—" if st is None else (f"{st['from_rad']:.3f} → {st['to_rad']:.3f} rad"
+                                               f" at {st['step_time_s']:g} s")
+                lines.append(
+                    f"| {axis} | {step} | {_fmt(None if st is None else st['overshoot_pct'], 2)}"
+                    f" | {_fmt(None if st is None else st['rise_time_s'], 3)}"
+                    f" | {_fmt(None if st is None else st['settling_time_s'], 3)}"
+                    f" | {_fmt(a['steady_state_error_rad'], 5)} | {_fmt(a['max_abs_error_rad'])} |")
+            lines.append("")
+            lines.append("| input | RMS (V) | total variation (V) | peak applied (V) |"
+                         " peak requested (V) | time saturated (s) | time clipped (s) |")
+            lines.append("|---|---:|---:|---:|---:|---:|---:|")
+            for inp, m in w["inputs"].items():
+                lines.append(
+                    f"| {inp} | {_fmt(m['rms_v'], 3)} | {_fmt(m['total_variation_v'], 2)}"
+                    f" | {_fmt(m['peak_applied_v'], 3)} | {_fmt(m['peak_requested_v'], 3)}"
+                    f" | {_fmt(m['time_saturated_s'], 2)} | {_fmt(m['time_clipped_s'], 2)} |")
+            lines.append("")
+    return "\n".join(lines)
+
+
+def _table2_section(rows: Sequence[Mapping[str, Any]], paper_rows: Sequence[Mapping[str, Any]],
+                    heading: str) -> tuple[list[str], bool]:
+    """Table II, ratios and orderings for one set of rows; returns the lines and whether
+    every ordering equals the paper's."""
+    ours = {r["controller"]: r for r in rows}
+    paper = {r["controller"]: r for r in paper_rows}
+    lines = [heading, ""]
+    if set(ours) != set(paper):
+        lines.append(f"Only {', '.join(ours) or 'no'} Table II controllers were run: no"
+                     " comparison.")
+        return lines, False
+    w = rows[0]["window"]
+    lines.append(f"Window [{w[0]:g}, {w[1]:g}) s; **paper convention** (sums over samples,"
+                 " errors in rad, time weight = absolute time; total = pitch + yaw).")
+    lines.append("")
+    lines.append("| controller | ISE (ours) | ISE (paper) | IAE (ours) | IAE (paper) |"
+                 " ITAE (ours) | ITAE (paper) |")
+    lines.append("|---|---:|---:|---:|---:|---:|---:|")
+    for c in paper:
+        o, p = ours[c], paper[c]
+        lines.append(f"| {_SHORT[c]} | {o['ISE']:.4f} | {p['ISE']:.4f} | {o['IAE']:.4f} |"
+                     f" {p['IAE']:.4f} | {o['ITAE']:.4f} | {p['ITAE']:.4f} |")
+    lines.append("")
+    lines.append("Ratios clipping / constrained (the paper's claim is that constraining beats"
+                 " clipping; how close are the ratios):")
+    lines.append("")
+    lines.append("| index | clipping / selfish (ours) | (paper) | clipping / solidary (ours) |"
+                 " (paper) |")
+    lines.append("|---|---:|---:|---:|---:|")
+    clip, self_, sol = "solidary-clipping", "selfish-constrained", "solidary-constrained"
+    for idx in INDICES:
+        r_s, p_s = ours[clip][idx] / ours[self_][idx], paper[clip][idx] / paper[self_][idx]
+        r_o, p_o = ours[clip][idx] / ours[sol][idx], paper[clip][idx] / paper[sol][idx]
+        lines.append(f"| {idx} | {r_s:.3f} | {p_s:.3f} | {r_o:.3f} | {p_o:.3f} |")
+    lines.append("")
+    lines.append("Orderings, smallest first:")
+    lines.append("")
+    lines.append("| index | ours | paper | equal |")
+    lines.append("|---|---|---|---|")
+    all_equal = True
+    for idx in INDICES:
+        o = ordering({c: ours[c][idx] for c in ours})
+        p = ordering({c: paper[c][idx] for c in paper})
+        equal = o == p
+        all_equal &= equal
+        lines.append(f"| {idx} | {_order_text(o)} | {_order_text(p)} |"
+                     f" {'yes' if equal else '**no**'} |")
+    lines.append("")
+    return lines, all_equal
+
+
+def _events_text(events: Sequence[Mapping[str, Any]]) -> list[str]:
+    out = []
+    for ev in events:
+        if ev["kind"] == "setpoint":
+            out.append(f"- {ev['at']:g} s: {ev['axis']} setpoint → {ev['value']:g} rad"
+                       f" ({_deg(ev['value'])})")
+        else:
+            out.append(f"- {ev['at']:g} s: {ev['axis']} disturbance torque {ev['value']:g} N·m"
+                       f" for {ev['duration']:g} s")
+    return out
+
+
+def render_report(doc: Mapping[str, Any], *, figures: Sequence[str] = (),
+                  command: str = "heli-experiments reproduce --out DIR") -> str:
+    """The text of ``report.md`` for the ``metrics.json`` document ``doc``.
+
+    ``figures`` are paths relative to the report's directory.
+    """
+    runs = doc["runs"]
+    lines = ["# Reproduction of the paper's experiments", ""]
+    lines.append(f"Made by `{command}`. Every number below is read from `metrics.json`"
+                 " beside this file, which `heli-experiments metrics` computes from the"
+                 " bags in `bags/` alone (each bag directory also holds the `run.yaml` that"
+                 " repeats it).")
+    lines.append("")
+    main_lines, all_equal = _table2_section(doc["table2"], doc["paper_table2"],
+                                            "## Table II")
+    lines += main_lines
+    if doc["table2"]:
+        lines.append("**All three orderings equal the paper's.**" if all_equal else
+                      "**Not every ordering equals the paper's** (see above).")
+        lines.append("")
+        lines.append("The magnitudes differ from the paper's: the paper prints neither its"
+                     " amplitudes nor the window of Table II, so ours are the project's"
+                     " choice (below); sums over samples scale with the window length and the"
+                     " step size. The comparison that carries over is the ratios and the"
+                     " orderings.")
+        lines.append("")
+    main_scenario = doc["table2"][0]["scenario"] if doc["table2"] else None
+    for scen, rows in doc.get("table2_by_scenario", {}).items():
+        if scen == main_scenario:
+            continue
+        extra, equal = _table2_section(rows, doc["paper_table2"],
+                                       f"## Table II on scenario `{scen}` (extra run)")
+        lines += extra
+        lines.append("All three orderings equal the paper's." if equal else
+                     "Not every ordering equals the paper's on this plant.")
+        lines.append("")
+    # Integral convention for the same rows.
+    if doc["table2"]:
+        lines.append("### The same window in the integral convention")
+        lines.append("")
+        lines.append("`Ts`-weighted integrals with time from the window start (for readers"
+                     " who compare with continuous-time indices):")
+        lines.append("")
+        lines.append("| controller | ISE (rad²·s) | IAE (rad·s) | ITAE (rad·s²) |")
+        lines.append("|---|---:|---:|---:|")
+        for row in doc["table2"]:
+            run = runs[row["run"]]
+            tot = run["windows"][run["table2_window"]]["indices"]["integral"]["total"]
+            lines.append(f"| {_SHORT[row['controller']]} | {tot['ISE']:.5f} | {tot['IAE']:.5f}"
+                         f" | {tot['ITAE']:.5f} |")
+        lines.append("")
+        lines.append("### What the controllers do at the yaw step (paper, Section III-D)")
+        lines.append("")
+        lines.append("| controller | peak requested V_my (V) | min applied V_mp (V) |"
+                     " max \\|pitch error\\| (rad) | yaw overshoot % | yaw settling 2 % (s) |")
+        lines.append("|---|---:|---:|---:|---:|---:|")
+        for row in doc["table2"]:
+            run = runs[row["run"]]
+            w = run["windows"][run["table2_window"]]
+            st = w["axes"]["yaw"]["step"] or {}
+            peak = w["inputs"]["V_my"]["peak_requested_v"]
+            lines.append(
+                f"| {_SHORT[row['controller']]} | {_fmt(peak, 1)}"
+                f" | {_fmt(w['inputs']['V_mp'].get('min_applied_v'), 2)}"
+                f" | {_fmt(w['axes']['pitch']['max_abs_error_rad'], 4)}"
+                f" | {_fmt(st.get('overshoot_pct'), 2)} | {_fmt(st.get('settling_time_s'), 3)} |")
+        lines.append("")
+        lines.append("The paper quotes, for clipping, a requested `V_my` of 120 V and `V_mp`"
+                     " dropping to about 11 V; selfish keeps pitch nearly still; solidary raises"
+                     " pitch to help yaw.")
+        lines.append("")
+    # Scenarios.
+    lines.append("## Scenarios and amplitudes (the project's choice)")
+    lines.append("")
+    lines.append("The paper prints no amplitudes; these are ours, written in the scenario"
+                 " files (`src/experiments/config/scenarios/`).")
+    lines.append("")
+    seen: set[str] = set()
+    for run in runs.values():
+        scen = run["scenario"]
+        if scen in seen:
+            continue
+        seen.add(scen)
+        members = [n for n, r in runs.items() if r["scenario"] == scen]
+        lines.append(f"**{scen}** — plant `{run['plant_parameter_set']}`, {run['duration']:g} s"
+                     f" at Ts = {run['Ts']:g} s; runs: {', '.join(f'`{m}`' for m in members)}")
+        lines.append("")
+        lines += _events_text(run["events"])
+        lines.append("")
+    lines.append("## Choices")
+    lines.append("")
+    lines.append("- **Plant.** The experiments run the `identified` parameter set: the plant"
+                 " whose linearisation is exactly eq (15), the controllers' model, and whose"
+                 " trim is the paper's operating point (18.05 V, −7.5 V). The paper's figures"
+                 " show zero steady-state error, which holds for this plant; with the printed"
+                 " Table I (`table_i`) the yaw axis keeps a constant offset under the paper's"
+                 " filters (reading notes §12). Where the reproduction includes the `table_i`"
+                 " extra run, its table and steady-state errors are reported here too.")
+    lines.append("- **LQR.** Experiment 1 uses `LqrConfig`'s default discrete design (the"
+                 " weights of eq (17) on the sampled cost): the continuous design of eq (16)"
+                 " is unstable when sampled at 100 Hz (reading notes §11).")
+    lines.append("- **Conventions.** Table II is compared in the paper convention; both"
+                 " conventions are in `metrics.json` for every run and window.")
+    lines.append("")
+    extra_runs = [(n, r) for n, r in runs.items() if r.get("plant_parameter_set") == "table_i"]
+    if extra_runs:
+        lines.append("Steady-state errors at the end of the full window (mean over its last"
+                     " 10 %), rad:")
+        lines.append("")
+        lines.append("| run | plant | pitch | yaw |")
+        lines.append("|---|---|---:|---:|")
+        for n, r in runs.items():
+            if "full" in r["windows"]:
+                ax = r["windows"]["full"]["axes"]
+                lines.append(f"| {n} | {r['plant_parameter_set']} |"
+                             f" {ax['pitch']['steady_state_error_rad']:.2e} |"
+                             f" {ax['yaw']['steady_state_error_rad']:.2e} |")
+        lines.append("")
+    if figures:
+        lines.append("## Figures")
+        lines.append("")
+        for fig in figures:
+            lines.append(f"- [{fig}]({fig})")
+        lines.append("")
+    lines.append("## Every run, every window")
+    lines.append("")
+    lines.append(markdown_tables(doc))
+    return "\n".join(lines).rstrip() + "\n"

@@ -1,0 +1,306 @@
+"""The pipeline: scenarios -> deterministic runs -> bags -> metrics -> figures -> report.
+
+:func:`reproduce` is the paper reproduction (``heli-experiments reproduce``): both
+experiments with all their controllers, plus experiment 2 on the ``table_i`` plant as a
+clearly labelled extra. Outputs under ``DIR``: ``bags/<run>/``, ``metrics.json``,
+``report.md``, ``figures/*.png``. They are built in a temporary directory beside
+``DIR`` and moved into place at the end, so a failed reproduction leaves ``DIR`` as it
+was.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from experiments.analysis import analyse_bag, metrics_document
+from experiments.recording import record_run
+from experiments.runner import run_controller, run_name
+from experiments.scenario import (
+    PlantSpec,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    scenario_from_mapping,
+)
+
+__all__ = [
+    "OUTPUTS",
+    "PAPER_FIGURES",
+    "REPRODUCTION",
+    "PipelineError",
+    "RunTiming",
+    "Timings",
+    "analyse_bags",
+    "make_figures",
+    "reproduce",
+    "resolve_scenario",
+    "run_scenarios",
+    "shipped_scenarios",
+    "write_outputs",
+]
+
+#: The scenarios of the paper reproduction, in order.
+REPRODUCTION: tuple[str, str] = ("exp1_lqr_vs_clipping", "exp2_constrained")
+#: The paper's figure numbers per scenario: outputs, control, zoom outputs, zoom control.
+PAPER_FIGURES: dict[str, tuple[int, ...]] = {
+    "exp1_lqr_vs_clipping": (3, 4),
+    "exp2_constrained": (5, 6, 7, 8),
+}
+#: What a pipeline writes under its output directory (and replaces there).
+OUTPUTS: tuple[str, ...] = ("bags", "figures", "metrics.json", "report.md")
+TABLE_I_SUFFIX = "_table_i"
+
+Progress = Callable[[str], None]
+
+
+class PipelineError(RuntimeError):
+    """A pipeline step that cannot go on (the message says which and why)."""
+
+
+def _stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def scenario_dir() -> Path:
+    """Directory of the shipped scenario files (source tree or installed share/)."""
+    here = Path(__file__).resolve().parent.parent / "config" / "scenarios"
+    if here.is_dir():
+        return here
+    installed = Path(sys.prefix) / "share" / "experiments" / "config" / "scenarios"
+    if installed.is_dir():
+        return installed
+    try:  # a colcon/ament install
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory("experiments")) / "config" / "scenarios"
+    except Exception:
+        return here
+
+
+def shipped_scenarios() -> dict[str, Path]:
+    """Shipped scenario names and files."""
+    return {p.stem: p for p in sorted(scenario_dir().glob("*.yaml"))}
+
+
+def resolve_scenario(arg: str | Path) -> Scenario:
+    """A scenario from a file, a shipped scenario's name, or a bag directory / its
+    ``run.yaml`` (which repeats that run).
+
+    Raises:
+        ScenarioError: Not found, or refused by the validator.
+    """
+    path = Path(arg)
+    if path.is_dir() and (path / "run.yaml").is_file():
+        path = path / "run.yaml"
+    if path.is_file() and path.name == "run.yaml":
+        try:
+            info = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except (OSError, yaml.YAMLError) as err:
+            raise ScenarioError(str(path), "", f"cannot read run.yaml: {err}") from None
+        if not isinstance(info, dict) or "scenario" not in info:
+            raise ScenarioError(str(path), "scenario", "run.yaml has no 'scenario' entry")
+        return scenario_from_mapping(info["scenario"], source=f"{path}#scenario")
+    if path.is_file():
+        return load_scenario(path)
+    shipped = shipped_scenarios()
+    if str(arg) in shipped:
+        return load_scenario(shipped[str(arg)])
+    raise ScenarioError(str(arg), "", "no such scenario file, bag directory or shipped scenario"
+                                      f" (shipped: {', '.join(shipped)})")
+
+
+def table_i_variant(scenario: Scenario) -> Scenario:
+    """``scenario`` on the printed Table I plant, named ``<name>_table_i``."""
+    plant = PlantSpec(parameter_set="table_i", overrides={}, v_min=scenario.plant.v_min,
+                      v_max=scenario.plant.v_max)
+    return dataclasses.replace(scenario, name=scenario.name + TABLE_I_SUFFIX, plant=plant,
+                               description=scenario.description + " (extra: Table I plant)")
+
+
+@dataclass
+class RunTiming:
+    """Where one run's time went, s."""
+
+    run: str
+    simulated_s: float
+    stepping_s: float
+    bag_s: float
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.simulated_s / self.stepping_s if self.stepping_s > 0 else float("inf")
+
+
+@dataclass
+class Timings:
+    """Where a pipeline's time went, s."""
+
+    runs: list[RunTiming] = field(default_factory=list)
+    metrics_s: float = 0.0
+    figures_s: float = 0.0
+    report_s: float = 0.0
+    total_s: float = 0.0
+
+
+def run_scenarios(scenarios: Sequence[Scenario], bags_dir: Path, *,
+                  controllers: Sequence[str] | None = None,
+                  progress: Progress | None = _stderr) -> tuple[list[Path], list[RunTiming]]:
+    """Run every controller of every scenario and record each run in ``bags_dir``."""
+    plan = [(sc, c) for sc in scenarios for c in sc.controllers
+            if controllers is None or c.name in controllers]
+    if controllers is not None:
+        known = {c.name for sc in scenarios for c in sc.controllers}
+        missing = [c for c in controllers if c not in known]
+        if missing:
+            raise PipelineError(f"--controller: {missing[0]!r} is not a controller of"
+                                f" the scenario (has: {', '.join(sorted(known))})")
+    names = [run_name(sc, c) for sc, c in plan]
+    if len(set(names)) != len(names):
+        raise PipelineError("two runs would share one bag directory name")
+    bags_dir.mkdir(parents=True, exist_ok=True)
+    paths, timings = [], []
+    for i, (sc, spec) in enumerate(plan, 1):
+        result = run_controller(sc, spec)
+        start = time.perf_counter()
+        paths.append(record_run(result, bags_dir))
+        bag_s = time.perf_counter() - start
+        timing = RunTiming(result.name, sc.duration, result.wall_s, bag_s)
+        timings.append(timing)
+        if progress is not None:
+            progress(f"[{i}/{len(plan)}] {sc.name} / {spec.name} ... {sc.duration:g} s simulated"
+                     f" in {result.wall_s:.2f} s ({timing.realtime_factor:.0f}x real time),"
+                     f" bag {bag_s:.2f} s")
+    return paths, timings
+
+
+def analyse_bags(bags: Sequence[Path], base: Path, *, table2_scenario: str | None = None,
+                 windows: dict[str, tuple[float, float]] | None = None,
+                 command: str | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Metrics of every bag: the ``metrics.json`` document and each run's signals."""
+    entries, data = [], {}
+    for bag in bags:
+        run, entry = analyse_bag(bag, windows=windows, base=base)
+        entries.append((bag.name, entry))
+        data[bag.name] = run
+    return metrics_document(entries, table2_scenario=table2_scenario, command=command), data
+
+
+def make_figures(doc: dict[str, Any], data: dict[str, Any], figures_dir: Path) -> list[Path]:
+    """The figures of every scenario in ``doc`` (Figs 3-8 for the paper's scenarios)."""
+    from experiments.figures import FigureRun, scenario_figures
+
+    paths: list[Path] = []
+    scenarios = dict.fromkeys(e["scenario"] for e in doc["runs"].values())
+    for scen in scenarios:
+        members = [(n, e) for n, e in doc["runs"].items() if e["scenario"] == scen]
+        runs = [FigureRun(data[n], e.get("label") or e["controller"]) for n, e in members]
+        first = members[0][1]
+        zoom = None
+        if first.get("zoom_window"):
+            w = first["windows"][first["zoom_window"]]
+            zoom = (w["t0"], w["t1"])
+        limits = (tuple(first["limits"]["v_min"]), tuple(first["limits"]["v_max"]))
+        extra = scen.endswith(TABLE_I_SUFFIX) and scen[:-len(TABLE_I_SUFFIX)] in PAPER_FIGURES
+        title = scen + (" (extra: Table I plant)" if extra else "")
+        paths += scenario_figures(scen, runs, figures_dir, title=title, zoom=zoom,
+                                  limits=limits, numbers=PAPER_FIGURES.get(scen),
+                                  outputs_only=extra)
+    return paths
+
+
+def write_outputs(out: Path, doc: dict[str, Any], data: dict[str, Any], *, command: str,
+                  figures: bool = True, timings: Timings | None = None) -> None:
+    """Write ``metrics.json``, ``figures/`` and ``report.md`` into ``out``."""
+    from experiments.report import render_report
+
+    start = time.perf_counter()
+    (out / "metrics.json").write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n",
+                                      encoding="utf-8")
+    t_metrics = time.perf_counter()
+    fig_paths: list[Path] = []
+    if figures:
+        fig_dir = out / "figures"
+        if fig_dir.exists():
+            shutil.rmtree(fig_dir)
+        fig_paths = make_figures(doc, data, fig_dir)
+    t_figures = time.perf_counter()
+    rel = [str(p.relative_to(out)) for p in fig_paths]
+    (out / "report.md").write_text(render_report(doc, figures=rel, command=command),
+                                   encoding="utf-8")
+    if timings is not None:
+        timings.metrics_s += t_metrics - start
+        timings.figures_s = t_figures - t_metrics
+        timings.report_s = time.perf_counter() - t_figures
+
+
+def _swap_into(tmp: Path, out: Path) -> None:
+    """Move the pipeline outputs from ``tmp`` into ``out`` (replacing those there)."""
+    out.mkdir(parents=True, exist_ok=True)
+    for name in OUTPUTS:
+        src, dst = tmp / name, out / name
+        if not src.exists():
+            continue
+        if dst.is_dir() and not dst.is_symlink():
+            shutil.rmtree(dst)
+        elif dst.exists():
+            dst.unlink()
+        os.replace(src, dst)
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def run_pipeline(scenarios: Sequence[Scenario], out: Path, *, command: str,
+                 controllers: Sequence[str] | None = None, figures: bool = True,
+                 table2_scenario: str | None = None,
+                 progress: Progress | None = _stderr) -> tuple[dict[str, Any], Timings]:
+    """Run, record, analyse and report ``scenarios`` into ``out`` (all or nothing)."""
+    start = time.perf_counter()
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise PipelineError(f"--out: {out} exists and is not a directory")
+    tmp = out.parent / f".{out.name}.partial-{os.getpid()}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    timings = Timings()
+    try:
+        tmp.mkdir(parents=True)
+        bags, timings.runs = run_scenarios(scenarios, tmp / "bags", controllers=controllers,
+                                           progress=progress)
+        t0 = time.perf_counter()
+        doc, data = analyse_bags(bags, tmp, table2_scenario=table2_scenario, command=command)
+        timings.metrics_s = time.perf_counter() - t0
+        write_outputs(tmp, doc, data, command=command, figures=figures, timings=timings)
+        _swap_into(tmp, out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    timings.total_s = time.perf_counter() - start
+    if progress is not None:
+        progress(f"wrote {out}/: {len(timings.runs)} bags, metrics.json, report.md"
+                 f"{', figures/' if figures else ''} in {timings.total_s:.1f} s")
+    return doc, timings
+
+
+def reproduce(out: str | Path, *, extra_table_i: bool = True, figures: bool = True,
+              progress: Progress | None = _stderr) -> tuple[dict[str, Any], Timings]:
+    """The paper reproduction into ``out`` (see the module docstring)."""
+    shipped = shipped_scenarios()
+    missing = [n for n in REPRODUCTION if n not in shipped]
+    if missing:
+        raise PipelineError(f"shipped scenario {missing[0]!r} not found in {scenario_dir()}")
+    scenarios = [load_scenario(shipped[n]) for n in REPRODUCTION]
+    if extra_table_i:
+        scenarios.append(table_i_variant(scenarios[1]))
+    command = f"heli-experiments reproduce --out {out}"
+    return run_pipeline(scenarios, Path(out), command=command, figures=figures,
+                        table2_scenario=REPRODUCTION[1], progress=progress)
