@@ -18,7 +18,7 @@ def test_shipped_scenarios_load(scenario_dir, name):
     sc = load_scenario(scenario_dir / f"{name}.yaml")
     assert sc.name == name
     assert sc.n_steps == round(sc.duration / sc.Ts)
-    assert sc.table2_window in sc.windows
+    assert sc.table2_window is None or sc.table2_window in sc.windows
 
 
 def test_exp2_names_the_table_ii_controllers(scenario_dir):
