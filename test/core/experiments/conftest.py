@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from experiments.rundata import RunData
 
 SCENARIO_DIR = Path(__file__).resolve().parents[3] / "src" / "experiments" / "config" / "scenarios"

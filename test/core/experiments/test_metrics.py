@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from experiments.metrics import (
     error_indices,
     input_metrics,
