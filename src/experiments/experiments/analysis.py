@@ -79,8 +79,11 @@ def analyse_bag(bag: str | Path, *, windows: Mapping[str, tuple[float, float]] |
         "samples": int(data.stamps_ns.size),
         "limits": {"v_min": list(v_min), "v_max": list(v_max)},
         "events": scenario.get("events", []),
-        "table2_window": scenario.get("table2_window"),
-        "zoom_window": scenario.get("zoom_window"),
+        # Only windows computed here (``--window`` replaces the scenario's).
+        "table2_window": scenario.get("table2_window") if scenario.get("table2_window")
+        in metrics else None,
+        "zoom_window": scenario.get("zoom_window") if scenario.get("zoom_window")
+        in metrics else None,
         "solve_time_s": ({"mean": float(solve.mean()), "max": float(solve.max())}
                          if solve.size else None),
         "windows": metrics,

@@ -165,7 +165,8 @@ def render_report(doc: Mapping[str, Any], *, figures: Sequence[str] = (),
     main_lines, all_equal = _table2_section(doc["table2"], doc["paper_table2"],
                                             "## Table II")
     lines += main_lines
-    if doc["table2"]:
+    complete = len(doc["table2"]) == len(doc["paper_table2"])
+    if complete:
         lines.append("**All three orderings equal the paper's.**" if all_equal else
                       "**Not every ordering equals the paper's** (see above).")
         lines.append("")
@@ -186,7 +187,7 @@ def render_report(doc: Mapping[str, Any], *, figures: Sequence[str] = (),
                      "Not every ordering equals the paper's on this plant.")
         lines.append("")
     # Integral convention for the same rows.
-    if doc["table2"]:
+    if complete:
         lines.append("### The same window in the integral convention")
         lines.append("")
         lines.append("`Ts`-weighted integrals with time from the window start (for readers"

@@ -1,0 +1,126 @@
+"""The heli-experiments command line: outputs, help, one-line errors, re-runs."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from experiments.bag import read_run_bag
+from experiments.cli import main
+
+
+def _run(cli: Path, *args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([str(cli), *args], capture_output=True, text=True, cwd=cwd,
+                          timeout=120, check=False)
+
+
+def test_run_writes_bags_metrics_report_figures(smoke_out):
+    bags = sorted(p.name for p in (smoke_out / "bags").iterdir())
+    assert bags == ["smoke__lqr", "smoke__selfish-constrained", "smoke__solidary-clipping"]
+    doc = json.loads((smoke_out / "metrics.json").read_text())
+    assert set(doc["runs"]) == set(bags)
+    run = doc["runs"]["smoke__lqr"]
+    assert run["bag"] == "bags/smoke__lqr"
+    assert set(run["windows"]) == {"full", "yaw_step"}
+    assert set(run["windows"]["full"]["indices"]) == {"paper", "integral"}
+    assert [r["controller"] for r in doc["table2"]] == ["solidary-clipping",
+                                                        "selfish-constrained"]
+    report = (smoke_out / "report.md").read_text()
+    assert "Only solidary-clipping, selfish-constrained Table II controllers" in report
+    pngs = sorted(p.name for p in (smoke_out / "figures").glob("*.png"))
+    assert pngs == ["smoke_control.png", "smoke_outputs.png", "smoke_zoom_control.png",
+                    "smoke_zoom_outputs.png"]
+    assert all((smoke_out / "figures" / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+
+
+@pytest.mark.parametrize("sub", [[], ["reproduce"], ["run"], ["metrics"], ["report"]])
+def test_help(sub, capsys):
+    with pytest.raises(SystemExit) as info:
+        main([*sub, "--help"])
+    assert info.value.code == 0
+    assert "usage: heli-experiments" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("argv", "needle"), [
+    (["run", "no-such-scenario"], "no such scenario file"),
+    (["metrics", "/nonexistent/bag"], "/nonexistent/bag: not a bag directory"),
+    (["report", "/nonexistent"], "metrics.json: cannot read"),
+    (["metrics", "x", "--window", "3:1"], "expected 0 <= T0 < T1"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_errors_are_one_line(argv, needle, capsys):
+    code = None
+    try:
+        code = main(argv)
+    except SystemExit as exit_:  # argparse refusals
+        code = exit_.code
+    err = capsys.readouterr().err
+    assert code != 0
+    assert err.count("\n") == 1 and err.startswith("heli-experiments: error: "), err
+    assert needle in err
+    assert "Traceback" not in err
+
+
+def test_invalid_scenario_error_names_file_field_and_line(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nduration: 1.0\nTs: 0.01\ncontrollers: []\nwindows: {a: [0, 1]}\n")
+    assert main(["run", str(bad), "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err
+    assert f"{bad}:4: controllers: expected a non-empty list" in err
+    assert not (tmp_path / "o").exists()  # nothing half-written
+
+
+def test_console_script_metrics_with_window_and_json(cli, smoke_out, tmp_path):
+    out = tmp_path / "m.json"
+    bag = smoke_out / "bags" / "smoke__solidary-clipping"
+    proc = _run(cli, "metrics", str(bag), "--window", "1.0:1.5", "--json", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert "window `window` [1, 1.5)" in proc.stdout
+    doc = json.loads(out.read_text())
+    run = doc["runs"]["smoke__solidary-clipping"]
+    assert run["windows"]["window"]["samples"] == 50
+    # Same numbers as the scenario's own window over the same span.
+    ref = json.loads((smoke_out / "metrics.json").read_text())
+    assert run["windows"]["window"]["indices"] == \
+        ref["runs"]["smoke__solidary-clipping"]["windows"]["yaw_step"]["indices"]
+
+
+def test_console_script_error_exit_code(cli, tmp_path):
+    proc = _run(cli, "run", str(tmp_path / "missing.yaml"))
+    assert proc.returncode == 1
+    assert proc.stderr.startswith("heli-experiments: error: ")
+    assert proc.stderr.count("\n") == 1
+
+
+def test_rerun_from_a_bag_directory(smoke_out, tmp_path, capsys):
+    bag = smoke_out / "bags" / "smoke__selfish-constrained"
+    assert main(["run", str(bag), "--out", str(tmp_path / "again"), "--no-figures"]) == 0
+    assert "[1/1] smoke / selfish-constrained" in capsys.readouterr().err
+    a = read_run_bag(bag)
+    b = read_run_bag(tmp_path / "again" / "bags" / "smoke__selfish-constrained")
+    for field in ("position", "velocity", "command", "requested", "setpoint", "disturbance"):
+        assert np.array_equal(getattr(a, field), getattr(b, field)), field
+
+
+def test_report_regenerates_from_metrics(smoke_out, tmp_path):
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(smoke_out, copy)
+    (copy / "report.md").unlink()
+    shutil.rmtree(copy / "figures")
+    assert main(["report", str(copy)]) == 0
+    assert (copy / "report.md").read_text() == (smoke_out / "report.md").read_text()
+    assert len(list((copy / "figures").glob("*.png"))) == 4
+
+
+def test_controller_selection(tmp_path, capsys):
+    assert main(["run", "smoke", "--controller", "lqr", "--out", str(tmp_path / "o"),
+                 "--no-figures"]) == 0
+    assert [p.name for p in (tmp_path / "o" / "bags").iterdir()] == ["smoke__lqr"]
+    assert main(["run", "smoke", "--controller", "pid", "--out", str(tmp_path / "p")]) == 1
+    assert "'pid' is not a controller" in capsys.readouterr().err
