@@ -205,12 +205,15 @@ class _Plan:
         blocks = [np.eye(n_U)]
         # bound of each row, an index into source = [box (n_U), slew (n_u), outputs (n_Y)]
         index = [np.arange(n_U)]
+        # slew: the first increment u(t) - u(t-1) = U_j[0] is a bound on one move, merged
+        # into its box row each step (parallel rows would make the QP degenerate); the
+        # later increments U_j[k] - U_j[k-1] are rows of their own
         for j in range(cfg.n_u):
-            if math.isfinite(self.slew[j]):
-                d = np.zeros((cfg.Nu[j], n_U))
-                d[:, self.cols[j]] = difference_matrix(cfg.Nu[j])
+            if math.isfinite(self.slew[j]) and cfg.Nu[j] > 1:
+                d = np.zeros((cfg.Nu[j] - 1, n_U))
+                d[:, self.cols[j]] = difference_matrix(cfg.Nu[j])[1:]
                 blocks.append(d)
-                index.append(np.full(cfg.Nu[j], n_U + j))
+                index.append(np.full(cfg.Nu[j] - 1, n_U + j))
         for i in range(cfg.n_y):
             if self.bounded[i]:
                 blocks.append(self.G[self.rows[i], :])
@@ -489,6 +492,9 @@ class EpsacController:
         else:
             box_lo = (plan.u_min - u_last)[plan.col_in]
             box_hi = (plan.u_max - u_last)[plan.col_in]
+        if plan.has_slew:  # the first move's slew limit, merged into its box bounds
+            box_lo[plan.first] = np.maximum(box_lo[plan.first], -plan.slew_q)
+            box_hi[plan.first] = np.minimum(box_hi[plan.first], plan.slew_q)
         rec.sweeps, rec.residual = 0, 0.0
         if cfg.strategy == "selfish":
             assert plan.game is not None

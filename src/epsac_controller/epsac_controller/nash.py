@@ -91,7 +91,8 @@ class NashGame:
         cols: Column slice of each input in ``U``.
         pairing: ``pairing[i]``: the input (player) serving output ``i``.
         penalty: Move-suppression matrix ``Λ`` (block-diagonal by input).
-        slew_inputs: Whether each input has a slew limit.
+        slew_inputs: Whether each input has a slew limit (rows for the increments
+            after the first; the first is a bound on the first move, in the box rows).
         bounded_outputs: Whether each output has bounds.
         eps, max_qp_iter: OSQP settings.
     """
@@ -130,9 +131,9 @@ class NashGame:
             sel = np.zeros((nu, n_U))
             sel[:, c] = np.eye(nu)
             blocks.append(("box", sel))
-            if slew_inputs[j]:
+            if slew_inputs[j] and nu > 1:  # the first increment is in the box bounds
                 diff = np.eye(nu) - np.eye(nu, k=-1)
-                blocks.append(("slew", diff @ sel))
+                blocks.append(("slew", (diff @ sel)[1:]))
             if bounded_outputs[i]:
                 blocks.append(("output", G[self.rows[i], :]))
             for name, blk in blocks:
@@ -333,6 +334,7 @@ class NashGame:
                         False,
                         False,
                         sweep,
+                        attempt,
                         float(change),
                         iterations,
                         solves,
@@ -349,11 +351,30 @@ class NashGame:
                 Uc, res_c, ok, _, _ = self.certify(error, lower, upper, at_lower, at_upper)
                 n_act = int(np.count_nonzero(at_lower | at_upper))
                 if ok:
+                    self._last_active = (at_lower, at_upper)
                     return NashResult(
-                        Uc, True, True, sweep, res_c, iterations, solves, n_act, "certified"
+                        Uc,
+                        True,
+                        True,
+                        sweep,
+                        attempt,
+                        res_c,
+                        iterations,
+                        solves,
+                        n_act,
+                        "certified",
                     )
                 return NashResult(
-                    U, True, False, sweep, change, iterations, solves, n_act, "converged"
+                    U,
+                    True,
+                    False,
+                    sweep,
+                    attempt,
+                    change,
+                    iterations,
+                    solves,
+                    n_act,
+                    "converged",
                 )
         return NashResult(
             U,

@@ -44,6 +44,7 @@ OSQP_STATUS: dict[int, str] = {
     11: "unsolved",
 }
 _SOLVED = 1
+_REFINABLE = (2, 7)  # solved inaccurate, max iterations reached
 #: OSQP_INFTY: bounds at or beyond it mean "none".
 INFTY = 1e30
 
@@ -91,9 +92,16 @@ class FixedQp:
         self.eps = float(eps)
         # −P⁻¹, for the interior check (P is small: n = Σ Nu_j)
         self._neg_p_inv = -np.linalg.inv(P)
+        self._p = P
+        self._q_last = np.zeros(n)
+        # EPSAC's Hessians are small in absolute terms (GᵀG ~ 1e-4 at the paper's
+        # tuning); OSQP's absolute tolerances and polishing regularisation are not
+        # scale-free, so the objective is divided by the mean of diag(P) (the minimiser
+        # is unchanged; ``q`` is divided likewise at each solve).
+        self._sigma = float(np.mean(np.diag(P)))
         self._solver = osqp.OSQP()
         self._solver.setup(
-            sp.triu(sp.csc_matrix(P), format="csc"),
+            sp.triu(sp.csc_matrix(P / self._sigma), format="csc"),
             np.zeros(n),
             sp.csc_matrix(A),
             np.full(self.m, -np.inf),
@@ -117,6 +125,40 @@ class FixedQp:
     def unconstrained(self, q: FloatArray) -> FloatArray:
         """The unconstrained minimiser ``−P⁻¹q``."""
         return self._neg_p_inv @ q
+
+    def _refine(
+        self, x: FloatArray, y: FloatArray, lower: FloatArray, upper: FloatArray
+    ) -> tuple[FloatArray, bool]:
+        """Exact solution on OSQP's active set when OSQP's own polishing did not succeed.
+
+        Rows with a nonzero dual (``y > 0``: upper bound, ``y < 0``: lower) are taken as
+        active, the equality-constrained KKT system is solved, and the result is kept if
+        it is feasible with multipliers of the right sign (a certificate of optimality);
+        otherwise OSQP's ``x`` stands. Returns ``(x, certified)``. ADMM's residual tolerance does not bound the error
+        of ``x`` on ill-conditioned ``P``; this step does.
+        """
+        scale = 1e-7 * (1.0 + np.max(np.abs(y), initial=0.0))
+        up = y > scale
+        lo = y < -scale
+        act = np.flatnonzero(up | lo)
+        n = self.n
+        kkt = np.zeros((n + act.size, n + act.size))
+        kkt[:n, :n] = self._p
+        kkt[:n, n:] = self.A[act].T
+        kkt[n:, :n] = self.A[act]
+        rhs = np.concatenate([-self._q_last, np.where(up[act], upper[act], lower[act])])
+        try:
+            sol = np.linalg.solve(kkt, rhs)
+        except np.linalg.LinAlgError:
+            return x, False
+        x_new, mu = sol[:n], sol[n:]
+        ax = self.A @ x_new
+        tol = 1e-9 * (1.0 + np.abs(ax))
+        if np.any(ax < lower - tol) or np.any(ax > upper + tol):
+            return x, False
+        if np.any(mu[up[act]] < -1e-12) or np.any(mu[lo[act]] > 1e-12):
+            return x, False
+        return x_new, True
 
     def count_active(self, x: FloatArray, lower: FloatArray, upper: FloatArray) -> int:
         """Constraint rows of ``A x`` within the tolerance of a finite bound."""
@@ -142,16 +184,24 @@ class FixedQp:
         Bounds beyond ``±1e30`` (OSQP_INFTY) mean "none". ``active`` is left at ``-1``
         (count it with :meth:`count_active` when needed: it is not on the control path).
         """
+        self._q_last = q
         if self._ext is not None:
             ext = self._ext
-            ext.update_data_vec(q=q, l=lower, u=upper)
+            ext.update_data_vec(q=q / self._sigma, l=lower, u=upper)
             ext.solve()
             info = ext.info
             status_val = info.status_val
             iterations = info.iter
             x = np.array(ext.solution.x)
+            if status_val == _SOLVED and info.status_polish != 1:
+                x, _ = self._refine(x, np.array(ext.solution.y), lower, upper)
+            elif status_val in _REFINABLE:
+                # an iterate that ran out of iterations is kept only if certified optimal
+                x, certified = self._refine(x, np.array(ext.solution.y), lower, upper)
+                if certified:
+                    status_val = _SOLVED
         else:  # pragma: no cover - only without the extension attribute
-            self._solver.update(q=q, l=lower, u=upper)
+            self._solver.update(q=q / self._sigma, l=lower, u=upper)
             res = self._solver.solve(raise_error=False)
             status_val = res.info.status_val
             iterations = res.info.iter
