@@ -126,14 +126,23 @@ def _table2_section(rows: Sequence[Mapping[str, Any]], paper_rows: Sequence[Mapp
     lines.append("| index | ours | paper | equal |")
     lines.append("|---|---|---|---|")
     all_equal = True
+    tied = []
     for idx in INDICES:
-        o = ordering({c: ours[c][idx] for c in ours})
+        values = {c: ours[c][idx] for c in ours}
+        o = ordering(values)
         p = ordering({c: paper[c][idx] for c in paper})
         equal = o == p
         all_equal &= equal
+        if any(math.isclose(values[a], values[b], rel_tol=1e-6) for a, b in zip(o, o[1:])):
+            tied.append(idx)
         lines.append(f"| {idx} | {_order_text(o)} | {_order_text(p)} |"
                      f" {'yes' if equal else '**no**'} |")
     lines.append("")
+    if tied:
+        lines.append(f"Ties (within 1e-6, relative) in {', '.join(tied)}: where the input"
+                     " constraints are not active the three controllers act alike (reading"
+                     " notes §6) and an ordering carries no information.")
+        lines.append("")
     return lines, all_equal
 
 

@@ -86,3 +86,11 @@ def test_table2_needs_the_table2_window(make_run):
 
 def test_ordering():
     assert ordering({"a": 3.0, "b": 1.0, "c": 2.0}) == ["b", "c", "a"]
+
+
+def test_report_flags_ties(make_run):
+    """Identical responses (constraints inactive): the ordering is noise and says so."""
+    entries = [(f"exp2_constrained__{c}", _entry(make_run, c, 0.0, 0.02))
+               for c in TABLE2_CONTROLLERS]
+    text = render_report(metrics_document(entries))
+    assert "Ties (within 1e-6, relative) in ISE, IAE, ITAE" in text
