@@ -45,10 +45,12 @@ def bench_reproduction(tmp: Path) -> None:
           f" figures {t.figures_s:.2f} s, report {t.report_s:.3f} s,"
           f" other {wall - stepping - bags - t.metrics_s - t.figures_s - t.report_s:.2f} s")
     print("  run                                             sim (s)  stepping (s)  real-time x"
-          "  bag (s)")
+          "  diagnostics (s)  bag (s)")
     for r in t.runs:
         print(f"  {r.run:<46} {r.simulated_s:7.1f}  {r.stepping_s:12.3f}"
-              f"  {r.realtime_factor:11.0f}  {r.bag_s:7.3f}")
+              f"  {r.realtime_factor:11.0f}  {r.diagnostics_s:15.3f}  {r.bag_s:7.3f}")
+    print("  (stepping = plant + controller + signal recording; diagnostics = collecting the"
+          " controller's diagnostics dict each step, timed apart)")
     worst = min(t.runs, key=lambda r: r.realtime_factor)
     print(f"  slowest stepping: {worst.run} at {worst.realtime_factor:.0f}x real time"
           "  [target >= 100x]")

@@ -211,10 +211,46 @@ def _payloads_fast(run: RunData, diagnostics: Sequence[Mapping[str, Any]],
                                              {"data": run.command})),
     }
     cache: dict[str, bytes] = {}
+    stamps = run.command_stamps_ns.tolist()
+    columns = _diag_columns(diagnostics)
+    if columns is None:
+        out["/diagnostics"] = [
+            encode_diagnostic_array(ns, *_diag_fields(diagnostics[j], node), _cache=cache)
+            for j, ns in enumerate(stamps)]
+        return out
+    keys, texts = columns
+    levels = [_diag_level(d) for d in diagnostics]
+    messages = [str(d.get("solver_status", "")) for d in diagnostics]
     out["/diagnostics"] = [
-        encode_diagnostic_array(ns, *_diag_fields(diagnostics[j], node), _cache=cache)
-        for j, ns in enumerate(run.command_stamps_ns.tolist())]
+        encode_diagnostic_array(ns, levels[j], node, messages[j], "heli",
+                                list(zip(keys, row, strict=True)), _cache=cache)
+        for j, (ns, row) in enumerate(zip(stamps, zip(*texts, strict=True), strict=True))]
     return out
+
+
+def _diag_columns(diagnostics: Sequence[Mapping[str, Any]]
+                  ) -> tuple[list[str], list[list[str]]] | None:
+    """Keys and per-key value texts when every dict has the same keys in the same order
+    (what a controller's ``as_dict()`` gives); ``None`` otherwise. Formats a column at a
+    time: the same texts as :func:`_diag_value`, a fifth of the cost."""
+    if not diagnostics:
+        return None
+    keys = list(diagnostics[0])
+    if any(list(d) != keys for d in diagnostics):
+        return None
+    texts = []
+    for key in keys:
+        column = [d[key] for d in diagnostics]
+        kinds = {type(v) for v in column}
+        if kinds == {float}:
+            texts.append(list(map(repr, column)))
+        elif kinds == {str}:
+            texts.append(column)
+        elif kinds == {int}:
+            texts.append(list(map(str, column)))
+        else:
+            texts.append([_diag_value(v) for v in column])
+    return [str(k) for k in keys], texts
 
 
 def write_run_bag(path: str | Path, run: RunData, diagnostics: Sequence[Mapping[str, Any]],

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from itertools import pairwise
 from typing import Any
 
 __all__ = ["markdown_tables", "ordering", "render_report"]
@@ -133,7 +134,7 @@ def _table2_section(rows: Sequence[Mapping[str, Any]], paper_rows: Sequence[Mapp
         p = ordering({c: paper[c][idx] for c in paper})
         equal = o == p
         all_equal &= equal
-        if any(math.isclose(values[a], values[b], rel_tol=1e-6) for a, b in zip(o, o[1:])):
+        if any(math.isclose(values[a], values[b], rel_tol=1e-6) for a, b in pairwise(o)):
             tied.append(idx)
         lines.append(f"| {idx} | {_order_text(o)} | {_order_text(p)} |"
                      f" {'yes' if equal else '**no**'} |")

@@ -136,6 +136,7 @@ class RunTiming:
     simulated_s: float
     stepping_s: float
     bag_s: float
+    diagnostics_s: float = 0.0
 
     @property
     def realtime_factor(self) -> float:
@@ -175,12 +176,12 @@ def run_scenarios(scenarios: Sequence[Scenario], bags_dir: Path, *,
         start = time.perf_counter()
         paths.append(record_run(result, bags_dir))
         bag_s = time.perf_counter() - start
-        timing = RunTiming(result.name, sc.duration, result.wall_s, bag_s)
+        timing = RunTiming(result.name, sc.duration, result.wall_s, bag_s, result.diagnostics_s)
         timings.append(timing)
         if progress is not None:
             progress(f"[{i}/{len(plan)}] {sc.name} / {spec.name} ... {sc.duration:g} s simulated"
                      f" in {result.wall_s:.2f} s ({timing.realtime_factor:.0f}x real time),"
-                     f" bag {bag_s:.2f} s")
+                     f" diagnostics {result.diagnostics_s:.2f} s, bag {bag_s:.2f} s")
     return paths, timings
 
 

@@ -63,7 +63,9 @@ class RunResult:
         data: Recorded signals (see :class:`~experiments.rundata.RunData`).
         diagnostics: The controller's ``diagnostics.as_dict()`` after each step.
         plant: ``{"parameter_set", "params", "config"}`` of the plant that ran.
-        wall_s: Wall time of the closed-loop stepping alone, s.
+        wall_s: Wall time of the closed-loop stepping (plant, controller, signal
+            recording), s, without ``diagnostics_s``.
+        diagnostics_s: Wall time spent collecting the controller's diagnostics dicts, s.
     """
 
     name: str
@@ -73,6 +75,7 @@ class RunResult:
     diagnostics: list[dict[str, Any]]
     plant: dict[str, Any]
     wall_s: float
+    diagnostics_s: float = 0.0
 
     @property
     def realtime_factor(self) -> float:
@@ -187,7 +190,9 @@ def run_controller(scenario: Scenario, spec: ControllerSpec) -> RunResult:
     step = controller.step
     r_rows = [tuple(row) for row in r.tolist()]
     tau_rows = [tuple(row) for row in tau.tolist()]
-    start = time.perf_counter()
+    clock = time.perf_counter
+    diag_s = 0.0
+    start = clock()
     for k in range(n):
         y = plant.measure()
         x = plant.state
@@ -197,15 +202,17 @@ def run_controller(scenario: Scenario, spec: ControllerSpec) -> RunResult:
             v = step(np.array([y[0], y[1], x[2], x[3]]), r_rows[k])
         else:
             v = step(y, r_rows[k])
+        t_diag = clock()
         diag = controller.diagnostics.as_dict()
         diagnostics.append(diag)
+        diag_s += clock() - t_diag
         command[k] = v
         requested[k] = (diag.get("requested_v_mp", math.nan), diag.get("requested_v_my", math.nan))
         solve[k] = diag.get("solve_time_s", math.nan)
         plant.step(v, tau_rows[k])
     position[n] = plant.measure()
     velocity[n] = plant.state[2:]
-    wall = time.perf_counter() - start
+    wall = clock() - start - diag_s
     stamps = np.arange(n + 1, dtype=np.int64) * round(scenario.Ts * 1e9)
     name = run_name(scenario, spec)
     data = RunData(stamps_ns=stamps, position=position, velocity=velocity, setpoint=r,
@@ -217,4 +224,5 @@ def run_controller(scenario: Scenario, spec: ControllerSpec) -> RunResult:
         scenario.plant, overrides=dict(plant_desc["params"]))
     resolved = dataclasses.replace(scenario, controllers=(resolved_spec,), plant=resolved_plant)
     return RunResult(name=name, scenario=resolved, controller=resolved_spec, data=data,
-                     diagnostics=diagnostics, plant=plant_desc, wall_s=wall)
+                     diagnostics=diagnostics, plant=plant_desc, wall_s=wall,
+                     diagnostics_s=diag_s)
