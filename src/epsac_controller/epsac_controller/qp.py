@@ -134,8 +134,8 @@ class FixedQp:
         Rows with a nonzero dual (``y > 0``: upper bound, ``y < 0``: lower) are taken as
         active, the equality-constrained KKT system is solved, and the result is kept if
         it is feasible with multipliers of the right sign (a certificate of optimality);
-        otherwise OSQP's ``x`` stands. Returns ``(x, certified)``. ADMM's residual tolerance does not bound the error
-        of ``x`` on ill-conditioned ``P``; this step does.
+        otherwise OSQP's ``x`` stands. Returns ``(x, certified)``. ADMM's residual
+        tolerance does not bound the error of ``x`` on ill-conditioned ``P``; this does.
         """
         scale = 1e-7 * (1.0 + np.max(np.abs(y), initial=0.0))
         up = y > scale
