@@ -54,6 +54,7 @@ def bench_reproduction(tmp: Path) -> None:
     worst = min(t.runs, key=lambda r: r.realtime_factor)
     print(f"  slowest stepping: {worst.run} at {worst.realtime_factor:.0f}x real time"
           "  [target >= 100x]")
+    bench_bare_loop(worst.run)
     cli = ROOT / ".venv" / "bin" / "heli-experiments"
     if cli.exists():
         start = time.perf_counter()
@@ -61,6 +62,35 @@ def bench_reproduction(tmp: Path) -> None:
                        capture_output=True)
         print(f"console script `heli-experiments reproduce` (with interpreter start and"
               f" imports): {time.perf_counter() - start:.2f} s")
+
+
+def bench_bare_loop(run: str) -> None:
+    """The slowest run's loop with nothing but ``plant.step`` and ``controller.step``."""
+    from experiments.reproduce import resolve_scenario, table_i_variant
+    from experiments.runner import build_controller, build_plant, run_controller
+    from experiments.scenario import scenario_signals
+
+    scen_name, ctrl_name = run.split("__")
+    base = scen_name.removesuffix("_table_i")
+    sc = resolve_scenario(base)
+    if scen_name != base:
+        sc = table_i_variant(sc)
+    spec = sc.controller(ctrl_name)
+    _, r, tau = scenario_signals(sc)
+    r_rows, tau_rows = [tuple(x) for x in r.tolist()], [tuple(x) for x in tau.tolist()]
+    best_bare = best_runner = np.inf
+    for _ in range(3):
+        plant, _ = build_plant(sc)
+        ctrl, _ = build_controller(spec, sc)
+        start = time.perf_counter()
+        for k in range(sc.n_steps):
+            plant.step(ctrl.step(plant.measure(), r_rows[k]), tau_rows[k])
+        best_bare = min(best_bare, time.perf_counter() - start)
+        best_runner = min(best_runner, run_controller(sc, spec).wall_s)
+    n = sc.n_steps
+    print(f"  {run}: bare loop (plant.step + controller.step) {best_bare / n * 1e6:.0f} us/step"
+          f" ({sc.duration / best_bare:.0f}x real time); runner {best_runner / n * 1e6:.0f}"
+          f" us/step ({sc.duration / best_runner:.0f}x); best of 3")
 
 
 def _tiled_run(copies: int):
