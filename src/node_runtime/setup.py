@@ -27,7 +27,15 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-
+            "zenoh_router = node_runtime.router:main",
+            "ros2z = node_runtime.cli:main",
+            "talker = node_runtime.demo:talker_main",
+            "listener = node_runtime.demo:listener_main",
+            "latched_talker = node_runtime.demo:latched_talker_main",
+            "param_demo = node_runtime.demo:param_demo_main",
+            "sim_clock = node_runtime.demo:sim_clock_main",
+            "sim_timer = node_runtime.demo:sim_timer_main",
+            "add_two_ints_server = node_runtime.demo:add_two_ints_main",
         ],
     },
 )

@@ -1,0 +1,129 @@
+"""Liveliness tokens: how rmw_zenoh (Jazzy) announces nodes and endpoints.
+
+Layout (design doc "Graph Cache"; ``liveliness_utils.cpp``)::
+
+    @ros2_lv/<domain>/<zid>/<nid>/<eid>/<kind>/<enclave>/<namespace>/<node>
+        [/<topic>/<type>/<type hash>/<qos>]
+
+``kind`` is NN, MP, MS, SS or SC; a node token repeats its id (``<nid>/<nid>``); every
+``/`` inside enclave, namespace, node, topic and type is replaced by ``%`` (so the root
+namespace ``/`` is ``%``); ``qos`` is :func:`qos.qos_to_keyexpr`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from enum import StrEnum
+
+from .qos import QoSProfile, qos_from_keyexpr, qos_to_keyexpr
+
+__all__ = ["ADMIN_SPACE", "EntityKind", "Token", "demangle", "entity_gid", "mangle",
+           "subscription_keyexpr"]
+
+ADMIN_SPACE = "@ros2_lv"
+
+
+class EntityKind(StrEnum):
+    NODE = "NN"
+    PUBLISHER = "MP"
+    SUBSCRIPTION = "MS"
+    SERVICE = "SS"
+    CLIENT = "SC"
+
+
+def mangle(name: str) -> str:
+    return name.replace("/", "%")
+
+
+def demangle(name: str) -> str:
+    return name.replace("%", "/")
+
+
+def subscription_keyexpr(domain_id: int) -> str:
+    """What a context subscribes to for its graph cache: ``@ros2_lv/<domain>/**``."""
+    return f"{ADMIN_SPACE}/{int(domain_id)}/**"
+
+
+def entity_gid(keyexpr: str) -> bytes:
+    """A 16-byte GID derived from the entity's token.
+
+    rmw_zenoh hashes the token with XXH3-128; receivers treat the GID as an opaque id
+    (message info, service reply matching), so we use BLAKE2b-128 from the standard
+    library: deterministic and unique per token, but not bit-identical to rmw_zenoh's.
+    """
+    return hashlib.blake2b(keyexpr.encode(), digest_size=16).digest()
+
+
+@dataclass(frozen=True)
+class Token:
+    """One entity of the ROS graph, as carried by its liveliness token."""
+
+    domain_id: int
+    zid: str
+    node_id: int
+    entity_id: int
+    kind: EntityKind
+    namespace: str
+    node_name: str
+    enclave: str = "/"
+    topic: str | None = None
+    type_name: str | None = None       # DDS type name, e.g. std_msgs::msg::dds_::String_
+    type_hash: str | None = None
+    qos: str | None = None             # the compact QoS chunk, verbatim
+
+    @property
+    def keyexpr(self) -> str:
+        parts = [ADMIN_SPACE, str(self.domain_id), self.zid, str(self.node_id),
+                 str(self.entity_id), self.kind.value, mangle(self.enclave),
+                 mangle(self.namespace), mangle(self.node_name)]
+        if self.kind is not EntityKind.NODE:
+            if None in (self.topic, self.type_name, self.type_hash, self.qos):
+                raise ValueError(f"{self.kind.value} token needs topic, type, hash and qos")
+            parts += [mangle(self.topic), mangle(self.type_name), mangle(self.type_hash),
+                      self.qos]
+        return "/".join(parts)
+
+    @property
+    def node_fqn(self) -> str:
+        return f"/{self.node_name}" if self.namespace == "/" else \
+            f"{self.namespace}/{self.node_name}"
+
+    @property
+    def qos_profile(self) -> QoSProfile | None:
+        return None if self.qos is None else qos_from_keyexpr(self.qos)
+
+    @classmethod
+    def parse(cls, keyexpr: str) -> Token:
+        """Inverse of :attr:`keyexpr`; ValueError for a malformed token."""
+        parts = keyexpr.split("/")
+        if len(parts) < 9 or parts[0] != ADMIN_SPACE:
+            raise ValueError(f"not an rmw_zenoh liveliness token: {keyexpr!r}")
+        if any(p == "" for p in parts):
+            raise ValueError(f"liveliness token with an empty chunk: {keyexpr!r}")
+        try:
+            kind = EntityKind(parts[5])
+        except ValueError:
+            raise ValueError(f"unknown entity kind {parts[5]!r} in {keyexpr!r}") from None
+        if not (parts[1].isdigit() and parts[3].isdigit() and parts[4].isdigit()):
+            raise ValueError(f"non-numeric domain or ids in {keyexpr!r}")
+        base = {
+            "domain_id": int(parts[1]), "zid": parts[2], "node_id": int(parts[3]),
+            "entity_id": int(parts[4]), "kind": kind, "enclave": demangle(parts[6]),
+            "namespace": demangle(parts[7]), "node_name": demangle(parts[8]),
+        }
+        if kind is EntityKind.NODE:
+            return cls(**base)
+        if len(parts) < 13:
+            raise ValueError(f"{kind.value} token without topic/type/hash/qos: {keyexpr!r}")
+        qos_from_keyexpr(parts[12])  # validate
+        return cls(**base, topic=demangle(parts[9]), type_name=demangle(parts[10]),
+                   type_hash=demangle(parts[11]), qos=parts[12])
+
+    @classmethod
+    def for_endpoint(cls, *, domain_id: int, zid: str, node_id: int, entity_id: int,
+                     kind: EntityKind, namespace: str, node_name: str, topic: str,
+                     type_name: str, type_hash: str, qos: QoSProfile,
+                     enclave: str = "/") -> Token:
+        return cls(domain_id, zid, node_id, entity_id, kind, namespace, node_name, enclave,
+                   topic, type_name, type_hash, qos_to_keyexpr(qos))

@@ -1,0 +1,751 @@
+"""``Node`` with rclpy's interface, on the embedded Zenoh runtime.
+
+A node announces itself with an ``NN`` liveliness token, declares ``use_sim_time``, offers
+the six standard parameter services under ``~/`` and publishes ``/parameter_events``,
+exactly the surface ``ros2 node``/``ros2 param`` (or our ``ros2z``) expect.
+"""
+
+from __future__ import annotations
+
+import copy
+import threading
+import weakref
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from .clock import Clock, ROSClock, Time
+from .context import Context, default_context
+from .endpoints import Client, Publisher, Service, Subscription
+from .exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    NotInitializedException,
+    ParameterAlreadyDeclaredException,
+    ParameterImmutableException,
+    ParameterNotDeclaredException,
+    ParameterUninitializedException,
+)
+from .executor import Timer, run_callback
+from .keyexpr import ros_type_name
+from .liveliness import EntityKind, Token
+from .logger import RcutilsLogger
+from .messages import get_message, get_service
+from .names import (
+    apply_remaps,
+    expand_topic_name,
+    fully_qualified_name,
+    normalize_namespace,
+    validate_namespace,
+    validate_node_name,
+)
+from .parameters import Parameter, check_descriptor
+from .qos import (
+    QoSProfile,
+    ReliabilityPolicy,
+    as_profile,
+    qos_profile_parameter_events,
+    qos_profile_services_default,
+)
+
+__all__ = ["Node"]
+
+SEPARATOR = "."
+
+
+def _msg(name: str) -> Any:
+    return get_message(f"rcl_interfaces/msg/{name}")
+
+
+def _srv(name: str) -> Any:
+    return get_service(f"rcl_interfaces/srv/{name}")
+
+
+class Node:
+    """A ROS 2 node (``rclpy.node.Node``)."""
+
+    def __init__(
+        self,
+        node_name: str,
+        *,
+        context: Context | None = None,
+        cli_args: list[str] | None = None,
+        namespace: str | None = None,
+        use_global_arguments: bool = True,
+        enable_rosout: bool = True,
+        start_parameter_services: bool = True,
+        parameter_overrides: list[Parameter] | None = None,
+        allow_undeclared_parameters: bool = False,
+        automatically_declare_parameters_from_overrides: bool = False,
+        enable_logger_service: bool = False,
+    ) -> None:
+        from .args import parse_ros_args
+
+        self._context = context or default_context
+        if not self._context.ok():
+            raise NotInitializedException("rclpy.init() has not been called (or the "
+                                          "context was shut down)")
+        local = parse_ros_args(["--ros-args", *cli_args]) if cli_args else None
+        sources = [a for a in (local, self._context.args if use_global_arguments else None)
+                   if a is not None]
+        validate_node_name(node_name)
+        name = node_name
+        for src in sources:
+            renamed = src.node_name(node_name)
+            if renamed != node_name:
+                name = renamed
+                break
+        namespace = normalize_namespace(namespace)
+        for src in sources:
+            ns = src.namespace(node_name, namespace)
+            if ns != namespace:
+                namespace = ns
+                break
+        validate_node_name(name)
+        validate_namespace(namespace)
+        self._name = name
+        self._namespace = namespace
+        self._remaps = [r for src in sources for r in src.remaps]
+        self._enclave = next((s.enclave for s in sources if s.enclave), "/")
+        self._logger = RcutilsLogger(
+            (namespace.strip("/").replace("/", ".") + "." if namespace != "/" else "")
+            + name)
+        self._lock = threading.RLock()
+        self._executor_ref: Any = None
+        self._publishers: set[Publisher] = set()
+        self._subscriptions: set[Subscription] = set()
+        self._services: set[Service] = set()
+        self._clients: set[Client] = set()
+        self._timers: set[Timer] = set()
+        self.callback_errors = 0
+        self._destroyed = False
+
+        # parameters
+        overrides: dict[str, Any] = {}
+        for src in reversed(sources):
+            overrides.update(src.parameter_overrides(self.get_fully_qualified_name()))
+        self._parameter_overrides: dict[str, Parameter] = {}
+        for pname, value in overrides.items():
+            self._parameter_overrides[pname] = Parameter(pname, value=value)
+        for p in parameter_overrides or []:
+            self._parameter_overrides[p.name] = p
+        self._parameters: dict[str, Parameter] = {}
+        self._descriptors: dict[str, Any] = {}
+        self._allow_undeclared = allow_undeclared_parameters
+        self._on_set_callbacks: list[Callable[[list[Parameter]], Any]] = []
+        self._pre_set_callbacks: list[Callable[[list[Parameter]], list[Parameter]]] = []
+        self._post_set_callbacks: list[Callable[[list[Parameter]], None]] = []
+
+        # graph presence
+        self._node_id = self._context.next_entity_id()
+        self._token_info = Token(self._context.domain_id, self._context.zid, self._node_id,
+                                 self._node_id, EntityKind.NODE, namespace, name,
+                                 self._enclave)
+        self._token = self._context.session.liveliness().declare_token(
+            self._token_info.keyexpr)
+        self._context._add_node(self)
+
+        self._clock = ROSClock()
+        self._clock._add_change_callback(self._wake)
+        self._clock_sub: Subscription | None = None
+        self._parameter_event_pub = self.create_publisher(
+            _msg("ParameterEvent"), "/parameter_events", qos_profile_parameter_events)
+        use_sim_time = self.declare_parameter("use_sim_time", False).value
+        self._set_sim_time(bool(use_sim_time))
+        if automatically_declare_parameters_from_overrides:
+            for pname, p in self._parameter_overrides.items():
+                if pname not in self._parameters:
+                    self.declare_parameter(pname, p.value)
+        if start_parameter_services:
+            self._start_parameter_services()
+
+    # -- identity -----------------------------------------------------------------------
+    @property
+    def context(self) -> Context:
+        return self._context
+
+    def get_name(self) -> str:
+        return self._name
+
+    def get_namespace(self) -> str:
+        return self._namespace
+
+    def get_fully_qualified_name(self) -> str:
+        return fully_qualified_name(self._namespace, self._name)
+
+    def get_logger(self) -> RcutilsLogger:
+        return self._logger
+
+    def get_clock(self) -> ROSClock:
+        return self._clock
+
+    @property
+    def liveliness_keyexpr(self) -> str:
+        return self._token_info.keyexpr
+
+    @property
+    def publishers(self) -> list[Publisher]:
+        return list(self._publishers)
+
+    @property
+    def subscriptions(self) -> list[Subscription]:
+        return list(self._subscriptions)
+
+    @property
+    def services(self) -> list[Service]:
+        return list(self._services)
+
+    @property
+    def clients(self) -> list[Client]:
+        return list(self._clients)
+
+    @property
+    def timers(self) -> list[Timer]:
+        return list(self._timers)
+
+    # -- executor plumbing ---------------------------------------------------------------
+    def _attach_executor(self, executor: Any) -> None:
+        self._executor_ref = weakref.ref(executor)
+        for entity in [*self._subscriptions, *self._services, *self._clients]:
+            if getattr(entity, "_inbox", None):
+                for _ in range(len(entity._inbox)):
+                    executor.wake(entity)
+        executor.wake()
+
+    def _detach_executor(self, executor: Any) -> None:
+        if self._executor_ref is not None and self._executor_ref() is executor:
+            self._executor_ref = None
+
+    def _has_executor(self) -> bool:
+        return self._executor_ref is not None and self._executor_ref() is not None
+
+    def _notify(self, entity: Any) -> None:
+        ref = self._executor_ref
+        executor = ref() if ref is not None else None
+        if executor is not None:
+            executor.wake(entity)
+
+    def _wake(self) -> None:
+        ref = self._executor_ref
+        executor = ref() if ref is not None else None
+        if executor is not None:
+            executor.wake()
+
+    def _count_error(self) -> None:
+        self.callback_errors += 1
+
+    def _run_callback(self, callback: Callable[..., Any], args: tuple,
+                      what: str) -> tuple[bool, Any]:
+        return run_callback(self._logger, self._count_error, callback, args, what)
+
+    # -- names --------------------------------------------------------------------------
+    def resolve_topic_name(self, topic: str, *, only_expand: bool = False) -> str:
+        expanded = expand_topic_name(topic, self._name, self._namespace)
+        return expanded if only_expand else apply_remaps(expanded, self._remaps, self._name,
+                                                         self._namespace)
+
+    def resolve_service_name(self, service: str, *, only_expand: bool = False) -> str:
+        expanded = expand_topic_name(service, self._name, self._namespace, service=True)
+        return expanded if only_expand else apply_remaps(
+            expanded, self._remaps, self._name, self._namespace, service=True)
+
+    # -- endpoints ----------------------------------------------------------------------
+    def _check_alive(self) -> None:
+        if self._destroyed:
+            raise RuntimeError(f"node {self.get_fully_qualified_name()} has been destroyed")
+
+    def create_publisher(self, msg_type: type, topic: str, qos_profile: QoSProfile | int,
+                         *, callback_group: Any = None, event_callbacks: Any = None,
+                         qos_overriding_options: Any = None,
+                         publisher_class: Any = None) -> Publisher:
+        self._check_alive()
+        pub = Publisher(self, msg_type, self.resolve_topic_name(topic),
+                        as_profile(qos_profile))
+        self._publishers.add(pub)
+        return pub
+
+    def create_subscription(self, msg_type: type, topic: str, callback: Callable[[Any], Any],
+                            qos_profile: QoSProfile | int, *, callback_group: Any = None,
+                            event_callbacks: Any = None, qos_overriding_options: Any = None,
+                            raw: bool = False) -> Subscription:
+        self._check_alive()
+        sub = Subscription(self, msg_type, self.resolve_topic_name(topic), callback,
+                           as_profile(qos_profile), raw=raw)
+        self._subscriptions.add(sub)
+        return sub
+
+    def create_service(self, srv_type: Any, srv_name: str,
+                       callback: Callable[[Any, Any], Any], *,
+                       qos_profile: QoSProfile = qos_profile_services_default,
+                       callback_group: Any = None) -> Service:
+        self._check_alive()
+        srv = Service(self, srv_type, self.resolve_service_name(srv_name), callback,
+                      qos_profile)
+        self._services.add(srv)
+        return srv
+
+    def create_client(self, srv_type: Any, srv_name: str, *,
+                      qos_profile: QoSProfile = qos_profile_services_default,
+                      callback_group: Any = None, timeout_sec: float | None = None) -> Client:
+        self._check_alive()
+        cli = Client(self, srv_type, self.resolve_service_name(srv_name), qos_profile,
+                     timeout_sec=timeout_sec)
+        self._clients.add(cli)
+        return cli
+
+    def create_timer(self, timer_period_sec: float, callback: Callable[[], Any],
+                     callback_group: Any = None, clock: Clock | None = None, *,
+                     autostart: bool = True) -> Timer:
+        """A timer on the node's clock (sim time when ``use_sim_time``), or on ``clock``
+        (e.g. ``Clock(clock_type=ClockType.STEADY_TIME)`` for wall time)."""
+        self._check_alive()
+        if timer_period_sec < 0:
+            raise ValueError(f"timer_period_sec must be >= 0, got {timer_period_sec}")
+        timer = Timer(callback, round(timer_period_sec * 1e9), clock or self._clock,
+                      self, autostart=autostart)
+        if clock is not None and isinstance(clock, ROSClock) and clock is not self._clock:
+            clock._add_change_callback(self._wake)
+        self._timers.add(timer)
+        self._wake()
+        return timer
+
+    def create_rate(self, frequency: float, clock: Clock | None = None) -> Any:
+        raise NotImplementedError("create_rate is not implemented by the embedded runtime; "
+                                  "use create_timer")
+
+    def destroy_publisher(self, publisher: Publisher) -> bool:
+        publisher.destroy()
+        return True
+
+    def destroy_subscription(self, subscription: Subscription) -> bool:
+        subscription.destroy()
+        return True
+
+    def destroy_service(self, service: Service) -> bool:
+        service.destroy()
+        return True
+
+    def destroy_client(self, client: Client) -> bool:
+        client.destroy()
+        return True
+
+    def destroy_timer(self, timer: Timer) -> bool:
+        timer.destroy()
+        return True
+
+    def destroy_node(self) -> None:
+        """Destroy every endpoint (undeclaring its token), then the node's own token."""
+        with self._lock:
+            if self._destroyed:
+                return
+            self._destroyed = True
+        for entity in [*self._publishers, *self._subscriptions, *self._services,
+                       *self._clients, *self._timers]:
+            entity.destroy()
+        try:
+            self._token.undeclare()
+        except Exception:
+            pass
+        self._context._remove_node(self)
+        ref = self._executor_ref
+        executor = ref() if ref is not None else None
+        if executor is not None:
+            executor.remove_node(self)
+
+    # -- graph --------------------------------------------------------------------------
+    def get_node_names(self) -> list[str]:
+        return [n for n, _ in self.get_node_names_and_namespaces()]
+
+    def get_node_names_and_namespaces(self) -> list[tuple[str, str]]:
+        seen = {(t.node_name, t.namespace) for t in self._context.graph.tokens(EntityKind.NODE)}
+        return sorted(seen)
+
+    def _names_and_types(self, kinds: Iterable[EntityKind]) -> list[tuple[str, list[str]]]:
+        out: dict[str, set[str]] = {}
+        for kind in kinds:
+            for t in self._context.graph.tokens(kind):
+                try:
+                    out.setdefault(t.topic, set()).add(ros_type_name(t.type_name))
+                except ValueError:
+                    out.setdefault(t.topic, set()).add(t.type_name)
+        return sorted((k, sorted(v)) for k, v in out.items())
+
+    def get_topic_names_and_types(self) -> list[tuple[str, list[str]]]:
+        return self._names_and_types((EntityKind.PUBLISHER, EntityKind.SUBSCRIPTION))
+
+    def get_service_names_and_types(self) -> list[tuple[str, list[str]]]:
+        return self._names_and_types((EntityKind.SERVICE,))
+
+    def count_publishers(self, topic_name: str) -> int:
+        name = self.resolve_topic_name(topic_name)
+        return sum(1 for t in self._context.graph.tokens(EntityKind.PUBLISHER)
+                   if t.topic == name)
+
+    def count_subscribers(self, topic_name: str) -> int:
+        name = self.resolve_topic_name(topic_name)
+        return sum(1 for t in self._context.graph.tokens(EntityKind.SUBSCRIPTION)
+                   if t.topic == name)
+
+    # -- time ---------------------------------------------------------------------------
+    def _set_sim_time(self, enabled: bool) -> None:
+        if enabled and self._clock_sub is None:
+            self._clock_sub = self.create_subscription(
+                get_message("rosgraph_msgs/msg/Clock"), "/clock", self._on_clock,
+                QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+        elif not enabled and self._clock_sub is not None:
+            self._clock_sub.destroy()
+            self._clock_sub = None
+        self._clock._set_ros_time_is_active(enabled)
+
+    def _on_clock(self, msg: Any) -> None:
+        self._clock.set_ros_time_override(Time.from_msg(msg.clock))
+
+    # -- parameters ---------------------------------------------------------------------
+    def declare_parameter(self, name: str, value: Any = None, descriptor: Any = None,
+                          ignore_override: bool = False) -> Parameter:
+        return self.declare_parameters("", [(name, value, descriptor)], ignore_override)[0]
+
+    def declare_parameters(self, namespace: str, parameters: list[tuple],
+                           ignore_override: bool = False) -> list[Parameter]:
+        """Declare parameters ``(name[, value[, descriptor]])``; all or nothing.
+
+        ``value`` may be a ``Parameter.Type`` (typed, no value yet). An override from the
+        command line or a parameter file replaces the default and must have the declared
+        type; descriptor constraints and on-set callbacks apply to the resulting value and
+        a refusal raises InvalidParameterValueException with the reason.
+        """
+        self._check_alive()
+        declared: list[Parameter] = []
+        descriptors: dict[str, Any] = {}
+        for entry in parameters:
+            if not isinstance(entry, tuple) or not 1 <= len(entry) <= 3:
+                raise TypeError("each parameter must be a tuple (name[, value[, descriptor]])")
+            pname = entry[0]
+            value = entry[1] if len(entry) > 1 else None
+            desc = entry[2] if len(entry) > 2 and entry[2] is not None else \
+                _msg("ParameterDescriptor")()
+            if not isinstance(pname, str) or not pname:
+                raise ValueError(f"parameter name must be a non-empty string, got {pname!r}")
+            if namespace:
+                pname = f"{namespace}{SEPARATOR}{pname}"
+            if pname in self._parameters or pname in descriptors:
+                raise ParameterAlreadyDeclaredException([pname])
+            desc = copy.deepcopy(desc)
+            desc.name = pname
+            if isinstance(value, Parameter.Type):
+                ptype, value = value, None
+            else:
+                ptype = Parameter.Type.from_parameter_value(value)
+            if ptype is Parameter.Type.NOT_SET and desc.type == 0:
+                desc.dynamic_typing = True
+            if not desc.dynamic_typing:
+                desc.type = ptype.value
+            if not ignore_override and pname in self._parameter_overrides:
+                override = self._parameter_overrides[pname]
+                if not desc.dynamic_typing and desc.type != 0 and \
+                        override.type_.value != desc.type:
+                    raise InvalidParameterTypeException(
+                        Parameter(pname, override.type_, override.value),
+                        Parameter.Type(desc.type))
+                declared.append(Parameter(pname, override.type_, override.value))
+            else:
+                declared.append(Parameter(pname, ptype, value))
+            descriptors[pname] = desc
+        result = self._set_atomically(declared, descriptors=descriptors, declaring=True)
+        if not result.successful:
+            bad = declared[0]
+            for p in declared:
+                if p.name in result.reason:
+                    bad = p
+                    break
+            raise InvalidParameterValueException(bad.name, bad.value, result.reason)
+        return [self._parameters[p.name] for p in declared]
+
+    def undeclare_parameter(self, name: str) -> None:
+        if name not in self._parameters:
+            raise ParameterNotDeclaredException(name)
+        if self._descriptors[name].read_only:
+            raise ParameterImmutableException(name)
+        old = self._parameters.pop(name)
+        self._descriptors.pop(name)
+        self._publish_event([], [], [old])
+
+    def has_parameter(self, name: str) -> bool:
+        return name in self._parameters
+
+    def get_parameter(self, name: str) -> Parameter:
+        if name in self._parameters:
+            p = self._parameters[name]
+            if p.type_ is Parameter.Type.NOT_SET and not self._descriptors[name].dynamic_typing:
+                raise ParameterUninitializedException(name)
+            return p
+        if self._allow_undeclared:
+            return Parameter(name, Parameter.Type.NOT_SET, None)
+        raise ParameterNotDeclaredException(name)
+
+    def get_parameter_or(self, name: str, alternative_value: Parameter | None = None
+                         ) -> Parameter:
+        if alternative_value is None:
+            alternative_value = Parameter(name, Parameter.Type.NOT_SET)
+        return self._parameters.get(name, alternative_value)
+
+    def get_parameters(self, names: list[str]) -> list[Parameter]:
+        return [self.get_parameter(n) for n in names]
+
+    def get_parameters_by_prefix(self, prefix: str) -> dict[str, Parameter]:
+        if prefix:
+            prefix += SEPARATOR
+        return {name[len(prefix):]: p for name, p in self._parameters.items()
+                if name.startswith(prefix)}
+
+    def describe_parameter(self, name: str) -> Any:
+        if name not in self._descriptors:
+            if self._allow_undeclared:
+                return _msg("ParameterDescriptor")(name=name)
+            raise ParameterNotDeclaredException(name)
+        return self._descriptors[name]
+
+    def describe_parameters(self, names: list[str]) -> list[Any]:
+        return [self.describe_parameter(n) for n in names]
+
+    def set_descriptor(self, name: str, descriptor: Any,
+                       alternative_value: Any = None) -> Any:
+        if name not in self._parameters:
+            raise ParameterNotDeclaredException(name)
+        current = self._parameters[name]
+        if not descriptor.dynamic_typing and descriptor.type != 0 and \
+                descriptor.type != current.type_.value:
+            raise InvalidParameterTypeException(current, Parameter.Type(descriptor.type))
+        desc = copy.deepcopy(descriptor)
+        desc.name = name
+        reason = check_descriptor(current, desc, declaring=True)
+        if reason is not None:
+            raise InvalidParameterValueException(name, current.value, reason)
+        self._descriptors[name] = desc
+        return current.get_parameter_value()
+
+    def set_parameters(self, parameter_list: list[Parameter]) -> list[Any]:
+        """Set each parameter on its own (atomically per parameter); one result each."""
+        for p in parameter_list:
+            if p.name not in self._parameters and not self._allow_undeclared:
+                raise ParameterNotDeclaredException(p.name)
+        return [self._set_atomically([p]) for p in parameter_list]
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> Any:
+        for p in parameter_list:
+            if p.name not in self._parameters and not self._allow_undeclared:
+                raise ParameterNotDeclaredException(p.name)
+        return self._set_atomically(list(parameter_list))
+
+    def add_on_set_parameters_callback(
+            self, callback: Callable[[list[Parameter]], Any]) -> Callable:
+        """Register ``callback(params) -> SetParametersResult``; it can refuse a change."""
+        self._on_set_callbacks.insert(0, callback)
+        return callback
+
+    def remove_on_set_parameters_callback(self, callback: Callable) -> None:
+        self._on_set_callbacks.remove(callback)
+
+    def add_pre_set_parameters_callback(
+            self, callback: Callable[[list[Parameter]], list[Parameter]]) -> Callable:
+        self._pre_set_callbacks.insert(0, callback)
+        return callback
+
+    def remove_pre_set_parameters_callback(self, callback: Callable) -> None:
+        self._pre_set_callbacks.remove(callback)
+
+    def add_post_set_parameters_callback(
+            self, callback: Callable[[list[Parameter]], None]) -> Callable:
+        self._post_set_callbacks.insert(0, callback)
+        return callback
+
+    def remove_post_set_parameters_callback(self, callback: Callable) -> None:
+        self._post_set_callbacks.remove(callback)
+
+    def _set_atomically(self, parameters: list[Parameter], *,
+                        descriptors: dict[str, Any] | None = None,
+                        declaring: bool = False) -> Any:
+        """Validate everything, ask the callbacks, then apply all or nothing."""
+        Result = _msg("SetParametersResult")
+        with self._lock:
+            for cb in list(self._pre_set_callbacks):
+                ok, modified = self._run_callback(cb, (list(parameters),),
+                                                  what="pre-set parameters callback")
+                if not ok:
+                    return Result(successful=False,
+                                  reason="a pre-set parameters callback raised")
+                if modified is not None:
+                    parameters = list(modified)
+                    if not parameters:
+                        return Result(successful=False, reason="parameter list cleared by "
+                                                               "a pre-set callback")
+            for p in parameters:
+                desc = (descriptors or {}).get(p.name) or self._descriptors.get(p.name)
+                if desc is None:
+                    if not self._allow_undeclared:
+                        return Result(successful=False,
+                                      reason=f"Parameter '{p.name}' is not declared")
+                    continue
+                reason = check_descriptor(p, desc, declaring=declaring)
+                if reason is not None:
+                    return Result(successful=False, reason=reason)
+            for cb in list(self._on_set_callbacks):
+                ok, result = self._run_callback(cb, (list(parameters),),
+                                                what="on-set parameters callback")
+                if not ok:
+                    return Result(successful=False,
+                                  reason="the on-set parameters callback raised an exception")
+                if result is None or not hasattr(result, "successful"):
+                    return Result(successful=False, reason="the on-set parameters callback "
+                                  "did not return a SetParametersResult")
+                if not result.successful:
+                    return Result(successful=False, reason=result.reason)
+            new, changed, deleted = [], [], []
+            for p in parameters:
+                if descriptors and p.name in descriptors:
+                    self._descriptors[p.name] = descriptors[p.name]
+                if p.type_ is Parameter.Type.NOT_SET and not declaring:
+                    old = self._parameters.pop(p.name, None)
+                    self._descriptors.pop(p.name, None)
+                    if old is not None:
+                        deleted.append(old)
+                    continue
+                if p.name not in self._descriptors:
+                    self._descriptors[p.name] = _msg("ParameterDescriptor")(
+                        name=p.name, type=p.type_.value)
+                (changed if p.name in self._parameters else new).append(p)
+                self._parameters[p.name] = p
+            if "use_sim_time" in (p.name for p in changed) and not declaring:
+                self._set_sim_time(bool(self._parameters["use_sim_time"].value))
+        self._publish_event(new, changed, deleted)
+        for cb in list(self._post_set_callbacks):
+            self._run_callback(cb, (list(parameters),), what="post-set parameters callback")
+        return Result(successful=True, reason="")
+
+    def _publish_event(self, new: list[Parameter], changed: list[Parameter],
+                       deleted: list[Parameter]) -> None:
+        pub = getattr(self, "_parameter_event_pub", None)
+        if pub is None or pub._destroyed:
+            return
+        event = _msg("ParameterEvent")(
+            stamp=self._clock.now().to_msg(), node=self.get_fully_qualified_name(),
+            new_parameters=[p.to_parameter_msg() for p in new],
+            changed_parameters=[p.to_parameter_msg() for p in changed],
+            deleted_parameters=[p.to_parameter_msg() for p in deleted])
+        try:
+            pub.publish(event)
+        except Exception as exc:
+            self._logger.warning(f"could not publish a parameter event: {exc}")
+
+    # -- parameter services (rcl_interfaces) --------------------------------------------
+    def _start_parameter_services(self) -> None:
+        qos = QoSProfile(depth=1000)
+        self.create_service(_srv("GetParameters"), "~/get_parameters", self._srv_get,
+                            qos_profile=qos)
+        self.create_service(_srv("GetParameterTypes"), "~/get_parameter_types",
+                            self._srv_get_types, qos_profile=qos)
+        self.create_service(_srv("SetParameters"), "~/set_parameters", self._srv_set,
+                            qos_profile=qos)
+        self.create_service(_srv("SetParametersAtomically"), "~/set_parameters_atomically",
+                            self._srv_set_atomically, qos_profile=qos)
+        self.create_service(_srv("DescribeParameters"), "~/describe_parameters",
+                            self._srv_describe, qos_profile=qos)
+        self.create_service(_srv("ListParameters"), "~/list_parameters", self._srv_list,
+                            qos_profile=qos)
+
+    def _srv_get(self, request: Any, response: Any) -> Any:
+        values = []
+        for name in request.names:
+            if name not in self._parameters:
+                response.values = []  # rclpy: any undeclared name gives no values
+                return response
+            values.append(self._parameters[name].get_parameter_value())
+        response.values = values
+        return response
+
+    def _srv_get_types(self, request: Any, response: Any) -> Any:
+        types = []
+        for name in request.names:
+            if name not in self._parameters:
+                response.types = []
+                return response
+            types.append(self._parameters[name].type_.value)
+        response.types = types
+        return response
+
+    def _from_msgs(self, msgs: list[Any]) -> tuple[list[Parameter] | None, str]:
+        params = []
+        for m in msgs:
+            try:
+                params.append(Parameter.from_parameter_msg(m))
+            except (ValueError, TypeError) as exc:
+                return None, f"Parameter '{m.name}': {exc}"
+        return params, ""
+
+    def _srv_set(self, request: Any, response: Any) -> Any:
+        Result = _msg("SetParametersResult")
+        results = []
+        for m in request.parameters:
+            params, reason = self._from_msgs([m])
+            if params is None:
+                results.append(Result(successful=False, reason=reason))
+            elif m.name not in self._parameters and not self._allow_undeclared:
+                results.append(Result(successful=False,
+                                      reason=f"Parameter '{m.name}' is not declared"))
+            else:
+                results.append(self._set_atomically(params))
+        response.results = results
+        return response
+
+    def _srv_set_atomically(self, request: Any, response: Any) -> Any:
+        Result = _msg("SetParametersResult")
+        params, reason = self._from_msgs(list(request.parameters))
+        if params is None:
+            response.result = Result(successful=False, reason=reason)
+            return response
+        for p in params:
+            if p.name not in self._parameters and not self._allow_undeclared:
+                response.result = Result(successful=False,
+                                         reason=f"Parameter '{p.name}' is not declared")
+                return response
+        response.result = self._set_atomically(params)
+        return response
+
+    def _srv_describe(self, request: Any, response: Any) -> Any:
+        descriptors = []
+        for name in request.names:
+            if name not in self._descriptors:
+                response.descriptors = []
+                return response
+            descriptors.append(self._descriptors[name])
+        response.descriptors = descriptors
+        return response
+
+    def _srv_list(self, request: Any, response: Any) -> Any:
+        """rclpy's listing rule: names under the prefixes (all when none), with at most
+        ``depth`` levels below them (0 = recursive); ``prefixes`` lists their parents."""
+        prefixes = list(request.prefixes)
+        depth = int(request.depth)
+        names, found_prefixes = [], []
+        for name in sorted(self._parameters):
+            if prefixes:
+                base = next((p for p in prefixes
+                             if name == p or name.startswith(p + SEPARATOR)
+                             or (SEPARATOR not in name and name.startswith(p))), None)
+                if base is None:
+                    continue
+                rest = name[len(base):].lstrip(SEPARATOR)
+            else:
+                base, rest = "", name
+            if depth and rest.count(SEPARATOR) >= depth:
+                continue
+            names.append(name)
+            if SEPARATOR in name:
+                parent = name.rsplit(SEPARATOR, 1)[0]
+                if parent not in found_prefixes:
+                    found_prefixes.append(parent)
+        response.result = _msg("ListParametersResult")(names=names, prefixes=found_prefixes)
+        return response
+
+    def __repr__(self) -> str:
+        return f"Node({self.get_fully_qualified_name()!r})"
+
