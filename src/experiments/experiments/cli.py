@@ -167,7 +167,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as err:  # every error becomes one line, unless --debug
         if args.debug:
             raise
-        from experiments.bag import BagError
+        from experiments.bag_common import BagError
         from experiments.reproduce import PipelineError
         from experiments.scenario import ScenarioError
 

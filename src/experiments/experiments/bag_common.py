@@ -1,0 +1,30 @@
+"""What writing and reading a bag share: the error type, the type store, constants."""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["BAG_VERSION", "DIAGNOSTIC_KEYS", "BagError", "typestore"]
+
+#: rosbag2 metadata version written (Jazzy's).
+BAG_VERSION = 9
+#: Diagnostics keys the analysis reads (``requested_*``: the voltage before clipping).
+DIAGNOSTIC_KEYS: tuple[str, ...] = ("requested_v_mp", "requested_v_my", "solve_time_s")
+
+
+class BagError(ValueError):
+    """A bag that cannot be written or read as a run (the message says which and why)."""
+
+
+_TYPESTORE: Any = None
+
+
+def typestore() -> Any:
+    """The ROS 2 Jazzy type store of ``rosbags`` (created once)."""
+    global _TYPESTORE
+    if _TYPESTORE is None:
+        from rosbags.typesys import Stores, get_typestore
+
+        _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+    return _TYPESTORE
+
