@@ -159,6 +159,101 @@ def _events_text(events: Sequence[Mapping[str, Any]]) -> list[str]:
     return out
 
 
+def _comparison_sections(doc: Mapping[str, Any]) -> list[str]:
+    """Per-window step figures of the scenarios that are not Table II's (experiment 1)."""
+    runs = doc["runs"]
+    table2_scenarios = set(doc.get("table2_by_scenario", {}))
+    lines: list[str] = []
+    for scen in dict.fromkeys(r["scenario"] for r in runs.values()):
+        if scen in table2_scenarios:
+            continue
+        members = [(n, r) for n, r in runs.items() if r["scenario"] == scen]
+        lines.append(f"## {scen}: step responses and disturbance rejection")
+        lines.append("")
+        lines.append("Per window: the stepped axis' overshoot and 2 % settling time, the"
+                     " other axis' largest deviation, and the total IAE (paper convention).")
+        lines.append("")
+        lines.append("| window | controller | step | overshoot % | settling (s) |"
+                     r" max \|e\| other axis (rad) | max \|e\| (rad) | IAE total |")
+        lines.append("|---|---|---|---:|---:|---:|---:|---:|")
+        for wname in members[0][1]["windows"]:
+            for _, run in members:
+                w = run["windows"][wname]
+                stepped = [a for a in ("pitch", "yaw") if w["axes"][a]["step"] is not None]
+                label = run.get("label") or run["controller"]
+                iae = w["indices"]["paper"]["total"]["IAE"]
+                worst = max(w["axes"][a]["max_abs_error_rad"] for a in ("pitch", "yaw"))
+                if len(stepped) == 1:
+                    axis = stepped[0]
+                    other = "yaw" if axis == "pitch" else "pitch"
+                    st = w["axes"][axis]["step"]
+                    lines.append(
+                        f"| {wname} | {label} | {axis} {st['from_rad']:g} → {st['to_rad']:g} rad"
+                        f" | {_fmt(st['overshoot_pct'], 1)} | {_fmt(st['settling_time_s'], 2)}"
+                        f" | {_fmt(w['axes'][other]['max_abs_error_rad'], 4)}"
+                        f" | {_fmt(worst, 4)} | {iae:.3f} |")
+                else:
+                    what = "several" if stepped else "none"
+                    lines.append(f"| {wname} | {label} | {what} | — | — | — | {_fmt(worst, 4)}"
+                                 f" | {iae:.3f} |")
+        lines.append("")
+        lines += _lqr_claims(members)
+    return lines
+
+
+def _verdict(ours: float | None, theirs: float | None) -> str:
+    if ours is None or theirs is None:
+        return "not measurable"
+    return "holds" if ours < theirs else "**does not hold**"
+
+
+def _lqr_claims(members: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
+    """Section III-C's claims (MPC against LQR), checked window by window."""
+    lqr = [r for _, r in members if r.get("controller_type") == "lqr"]
+    mpc = [r for _, r in members if r.get("controller_type") == "epsac"]
+    if len(lqr) != 1 or len(mpc) != 1:
+        return []
+    lqr_run, mpc_run = lqr[0], mpc[0]
+    lines = ["The paper's claims for this comparison (Section III-C), checked on these runs:", ""]
+    disturbance_fails = False
+    for wname, w_mpc in mpc_run["windows"].items():
+        w_lqr = lqr_run["windows"][wname]
+        stepped = [a for a in ("pitch", "yaw") if w_mpc["axes"][a]["step"] is not None]
+        if len(stepped) == 1:
+            axis = stepped[0]
+            other = "yaw" if axis == "pitch" else "pitch"
+            m, q = w_mpc["axes"][axis]["step"], w_lqr["axes"][axis]["step"]
+            lines.append(
+                f"- `{wname}`, {axis} step: MPC overshoot {m['overshoot_pct']:.1f} % vs LQR"
+                f" {q['overshoot_pct']:.1f} %, settling {_fmt(m['settling_time_s'], 2)} s vs"
+                f" {_fmt(q['settling_time_s'], 2)} s — \"MPC outperforms the LQR in overshoot"
+                f" and settling time\": overshoot"
+                f" {_verdict(m['overshoot_pct'], q['overshoot_pct'])}, settling"
+                f" {_verdict(m['settling_time_s'], q['settling_time_s'])}; {other} deviates"
+                f" by {w_mpc['axes'][other]['max_abs_error_rad']:.4f} rad (MPC) vs"
+                f" {w_lqr['axes'][other]['max_abs_error_rad']:.4f} rad (LQR).")
+        elif not stepped:
+            m_err = max(w_mpc["axes"][a]["max_abs_error_rad"] for a in ("pitch", "yaw"))
+            q_err = max(w_lqr["axes"][a]["max_abs_error_rad"] for a in ("pitch", "yaw"))
+            m_iae = w_mpc["indices"]["paper"]["total"]["IAE"]
+            q_iae = w_lqr["indices"]["paper"]["total"]["IAE"]
+            disturbance_fails |= not m_iae < q_iae
+            lines.append(
+                f"- `{wname}`, no setpoint change: largest deviation {m_err:.4f} rad (MPC) vs"
+                f" {q_err:.4f} rad (LQR), IAE {m_iae:.3f} vs {q_iae:.3f} — \"the MPC presents a"
+                f" better disturbance rejection\": {_verdict(m_iae, q_iae)}.")
+    lines.append("")
+    if disturbance_fails:
+        lines.append("The disturbance claim is reported as measured, not tuned away: under a"
+                     " constant torque the EPSAC's error settles to a constant offset while the"
+                     " torque lasts (Fig 3) and the LQR's integral action removes it. A"
+                     " constant torque acts on an integrator of the model, which the paper's"
+                     " filter `1/(1−q⁻¹)` predicts as a constant: the mechanism of reading"
+                     " notes §12.")
+        lines.append("")
+    return lines
+
+
 def render_report(doc: Mapping[str, Any], *, figures: Sequence[str] = (),
                   command: str = "heli-experiments reproduce --out DIR") -> str:
     """The text of ``report.md`` for the ``metrics.json`` document ``doc``.
@@ -231,6 +326,7 @@ def render_report(doc: Mapping[str, Any], *, figures: Sequence[str] = (),
                      " dropping to about 11 V; selfish keeps pitch nearly still; solidary raises"
                      " pitch to help yaw.")
         lines.append("")
+    lines += _comparison_sections(doc)
     # Scenarios.
     lines.append("## Scenarios and amplitudes (the project's choice)")
     lines.append("")

@@ -96,3 +96,21 @@ def test_report_names_command_and_orderings(reproduction):
     assert "exp2_constrained_table_i" in text
     for fig in (out / "figures").glob("fig*.png"):
         assert f"(figures/{fig.name})" in text
+
+
+def test_experiment1_claims_are_checked(reproduction):
+    """Section III-C: MPC beats LQR in overshoot and settling at every setpoint step; the
+    report gives a verdict for each window, including the disturbance one."""
+    out, doc, _ = reproduction
+    lqr = doc["runs"]["exp1_lqr_vs_clipping__lqr"]["windows"]
+    mpc = doc["runs"]["exp1_lqr_vs_clipping__solidary-clipping"]["windows"]
+    for window in ("pitch_step", "yaw_step_12s", "yaw_step_25s"):
+        axis = "pitch" if window == "pitch_step" else "yaw"
+        m, q = mpc[window]["axes"][axis]["step"], lqr[window]["axes"][axis]["step"]
+        assert m["overshoot_pct"] < q["overshoot_pct"], window
+        assert m["settling_time_s"] < q["settling_time_s"], window
+    text = (out / "report.md").read_text()
+    claims = text[text.index("The paper's claims for this comparison"):]
+    for window in ("pitch_step", "yaw_step_12s", "yaw_step_25s", "yaw_disturbance"):
+        assert f"- `{window}`," in claims
+    assert "better disturbance rejection\": " in claims
