@@ -1,3 +1,21 @@
 """Scenarios, deterministic runs recorded to rosbag2/MCAP, metrics, figures and the paper
-reproduction.
+reproduction (``heli-experiments``; ``docs/experiments.md``).
+
+Modules, from input to output:
+
+- :mod:`~experiments.scenario`: scenario files, their validator and held signals;
+- :mod:`~experiments.runner`: deterministic closed-loop runs of the cores, in process;
+- :mod:`~experiments.contract`: the graph contract's topics and types as bags hold them;
+- :mod:`~experiments.bag` (:mod:`~experiments.bag_writer`, :mod:`~experiments.bag_reader`,
+  :mod:`~experiments.bag_common`, :mod:`~experiments.cdr`): rosbag2/MCAP writing and
+  bulk reading;
+- :mod:`~experiments.recording`: a run's bag directory with its ``run.yaml``;
+- :mod:`~experiments.rundata`: a run's signals as arrays;
+- :mod:`~experiments.metrics`: ISE/IAE/ITAE in both conventions, step and effort figures;
+- :mod:`~experiments.analysis`: ``metrics.json`` from bags, with the ``table2`` list;
+- :mod:`~experiments.figures`, :mod:`~experiments.report`: Figs 3-8 and ``report.md``;
+- :mod:`~experiments.reproduce`, :mod:`~experiments.cli`: the pipeline and the command.
+
+Importing this package imports nothing but the standard library; the cores, ``rosbags``,
+``mcap`` and ``matplotlib`` are imported by the modules that need them.
 """
