@@ -25,7 +25,7 @@ import yaml
 
 from experiments.analysis import analyse_bag, metrics_document
 from experiments.recording import record_run
-from experiments.runner import run_controller, run_name
+from experiments.runner import prepare_run, run_controller, run_name
 from experiments.scenario import (
     PlantSpec,
     Scenario,
@@ -169,10 +169,13 @@ def run_scenarios(scenarios: Sequence[Scenario], bags_dir: Path, *,
     names = [run_name(sc, c) for sc, c in plan]
     if len(set(names)) != len(names):
         raise PipelineError("two runs would share one bag directory name")
+    # Build every plant and controller first: a refused parameter stops the pipeline
+    # before anything runs.
+    prepared = [prepare_run(sc, spec) for sc, spec in plan]
     bags_dir.mkdir(parents=True, exist_ok=True)
     paths, timings = [], []
-    for i, (sc, spec) in enumerate(plan, 1):
-        result = run_controller(sc, spec)
+    for i, ((sc, spec), ready) in enumerate(zip(plan, prepared, strict=True), 1):
+        result = run_controller(sc, spec, ready)
         start = time.perf_counter()
         paths.append(record_run(result, bags_dir))
         bag_s = time.perf_counter() - start

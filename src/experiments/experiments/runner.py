@@ -25,7 +25,16 @@ import numpy as np
 from experiments.rundata import RunData
 from experiments.scenario import ControllerSpec, Scenario, ScenarioError, scenario_signals
 
-__all__ = ["RunResult", "build_controller", "build_plant", "plain", "run_controller", "run_name"]
+__all__ = [
+    "PreparedRun",
+    "RunResult",
+    "build_controller",
+    "build_plant",
+    "plain",
+    "prepare_run",
+    "run_controller",
+    "run_name",
+]
 
 
 def run_name(scenario: Scenario, controller: ControllerSpec) -> str:
@@ -169,15 +178,40 @@ def build_controller(spec: ControllerSpec, scenario: Scenario) -> tuple[Any, dic
     return controller, plain(config.as_dict())
 
 
-def run_controller(scenario: Scenario, spec: ControllerSpec) -> RunResult:
+@dataclass
+class PreparedRun:
+    """A run's freshly built plant and controller, with their full descriptions."""
+
+    plant: Any
+    plant_desc: dict[str, Any]
+    controller: Any
+    config: dict[str, Any]
+
+
+def prepare_run(scenario: Scenario, spec: ControllerSpec) -> PreparedRun:
+    """Build (and so validate) the plant and controller of one run, without running it.
+
+    Raises:
+        ScenarioError: The plant or the controller refuses a value.
+    """
+    plant, plant_desc = build_plant(scenario)
+    controller, config = build_controller(spec, scenario)
+    return PreparedRun(plant, plant_desc, controller, config)
+
+
+def run_controller(scenario: Scenario, spec: ControllerSpec,
+                   prepared: PreparedRun | None = None) -> RunResult:
     """Run ``scenario`` in closed loop with the controller ``spec`` (deterministic).
 
     Records, for ``k = 0..N`` (``N = duration/Ts``), the measured angles and velocities
     at ``t_k`` and the setpoint and disturbance in force; for ``k = 0..N-1`` the command
-    answering state ``k`` and the controller's diagnostics.
+    answering state ``k`` and the controller's diagnostics. ``prepared`` (from
+    :func:`prepare_run`, unused) saves building the plant and controller again.
     """
-    plant, plant_desc = build_plant(scenario)
-    controller, config = build_controller(spec, scenario)
+    if prepared is None:
+        prepared = prepare_run(scenario, spec)
+    plant, plant_desc = prepared.plant, prepared.plant_desc
+    controller, config = prepared.controller, prepared.config
     _, r, tau = scenario_signals(scenario)
     n = scenario.n_steps
     position = np.empty((n + 1, 2))

@@ -124,3 +124,19 @@ def test_controller_selection(tmp_path, capsys):
     assert [p.name for p in (tmp_path / "o" / "bags").iterdir()] == ["smoke__lqr"]
     assert main(["run", "smoke", "--controller", "pid", "--out", str(tmp_path / "p")]) == 1
     assert "'pid' is not a controller" in capsys.readouterr().err
+
+
+def test_a_refused_controller_parameter_stops_everything_before_running(tmp_path, capsys):
+    from experiments.reproduce import shipped_scenarios
+
+    text = shipped_scenarios()["smoke"].read_text()
+    text = text.replace("params: {strategy: selfish, constraints: constrained}",
+                        "params: {strategy: selfish, constraints: constrained, N2: 0}")
+    path = tmp_path / "bad_param.yaml"
+    path.write_text(text)
+    assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"heli-experiments: error: {path}: controllers[2].params:")
+    assert "N2" in err
+    assert "[1/3]" not in err  # nothing ran
+    assert not (tmp_path / "o").exists()
