@@ -297,10 +297,10 @@ class NashGame:
                 return NashResult(U, True, True, 0, attempt, residual, 0, 0, n_act, "certified")
             if not np.isfinite(residual):
                 break
-            tol = 1e-9 * (1.0 + np.abs(BU))
+            slack = 1e-9 * (1.0 + np.abs(BU))
             at_lower, at_upper = (
-                (at_lower & (mu <= 0.0)) | (BU < lower - tol),
-                (at_upper & (mu >= 0.0)) | (BU > upper + tol),
+                (at_lower & (mu <= 0.0)) | (BU < lower - slack),
+                (at_upper & (mu >= 0.0)) | (BU > upper + slack),
             )
             at_upper &= ~at_lower
 
