@@ -34,13 +34,14 @@ def bench_reproduction(tmp: Path) -> None:
     from experiments.reproduce import reproduce
 
     print("== 1-2. the paper reproduction (in process)")
-    out = tmp / "reproduction"
-    start = time.perf_counter()
-    _, t = reproduce(out, progress=None)
-    wall = time.perf_counter() - start
+    for jobs in (2, 1):
+        start = time.perf_counter()
+        _, t = reproduce(tmp / f"reproduction_{jobs}", progress=None, jobs=jobs)
+        wall = time.perf_counter() - start
+        print(f"whole reproduction with --jobs {jobs}: {wall:.2f} s  [target <= 10 s]")
+    # The per-run figures below are those of the serial (--jobs 1) run: no contention.
     stepping = sum(r.stepping_s for r in t.runs)
     bags = sum(r.bag_s for r in t.runs)
-    print(f"whole reproduction: {wall:.2f} s  [target <= 10 s]")
     print(f"  stepping {stepping:.2f} s, bags {bags:.2f} s, metrics from bags {t.metrics_s:.2f} s,"
           f" figures {t.figures_s:.2f} s, report {t.report_s:.3f} s,"
           f" other {wall - stepping - bags - t.metrics_s - t.figures_s - t.report_s:.2f} s")

@@ -65,6 +65,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--no-extra", action="store_true",
                    help="skip the extra run of experiment 2 on the Table I plant")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="runs in parallel (default: the cores, at most 2)")
 
     p = sub.add_parser("run", help="run one scenario", description="Run one scenario (a"
                        " YAML file, a shipped scenario's name, or a bag directory whose"
@@ -76,6 +78,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", action="append", metavar="NAME",
                    help="run only this controller (repeatable)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="runs in parallel (default: the cores, at most 2)")
 
     p = sub.add_parser("metrics", help="metrics of recorded bags",
                        description="Compute the metrics of one or more bag directories from"
@@ -96,7 +100,8 @@ def _parser() -> argparse.ArgumentParser:
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from experiments.reproduce import reproduce
 
-    reproduce(args.out, extra_table_i=not args.no_extra, figures=not args.no_figures)
+    reproduce(args.out, extra_table_i=not args.no_extra, figures=not args.no_figures,
+              jobs=args.jobs)
     return 0
 
 
@@ -107,7 +112,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else Path("out") / scenario.name
     command = f"{PROG} run {args.scenario} --out {out}"
     run_pipeline([scenario], out, command=command, controllers=args.controller,
-                 figures=not args.no_figures)
+                 figures=not args.no_figures, jobs=args.jobs)
     return 0
 
 

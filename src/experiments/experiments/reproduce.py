@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import multiprocessing
 import os
 import shutil
 import sys
@@ -154,10 +155,36 @@ class Timings:
     total_s: float = 0.0
 
 
+#: Work of the forked run workers: (scenario, spec, prepared run, bags directory).
+_WORK: list[tuple[Scenario, Any, Any, Path]] = []
+
+
+def default_jobs() -> int:
+    """Parallel runs by default: the machine's cores, at most 2 (each run is one core)."""
+    return max(1, min(2, os.cpu_count() or 1))
+
+
+def _run_one(index: int) -> tuple[Path, RunTiming]:
+    """Run and record ``_WORK[index]`` (in the pipeline's process or a forked worker)."""
+    sc, spec, ready, bags_dir = _WORK[index]
+    result = run_controller(sc, spec, ready)
+    start = time.perf_counter()
+    path = record_run(result, bags_dir)
+    bag_s = time.perf_counter() - start
+    return path, RunTiming(result.name, sc.duration, result.wall_s, bag_s,
+                           result.diagnostics_s)
+
+
 def run_scenarios(scenarios: Sequence[Scenario], bags_dir: Path, *,
-                  controllers: Sequence[str] | None = None,
+                  controllers: Sequence[str] | None = None, jobs: int | None = None,
                   progress: Progress | None = _stderr) -> tuple[list[Path], list[RunTiming]]:
-    """Run every controller of every scenario and record each run in ``bags_dir``."""
+    """Run every controller of every scenario and record each run in ``bags_dir``.
+
+    Every plant and controller is built first, so a refused parameter stops everything
+    before the first run. With ``jobs > 1`` (default :func:`default_jobs`) runs go to
+    forked worker processes; each run is deterministic on its own, so the bags do not
+    depend on ``jobs``.
+    """
     plan = [(sc, c) for sc in scenarios for c in sc.controllers
             if controllers is None or c.name in controllers]
     if controllers is not None:
@@ -169,22 +196,38 @@ def run_scenarios(scenarios: Sequence[Scenario], bags_dir: Path, *,
     names = [run_name(sc, c) for sc, c in plan]
     if len(set(names)) != len(names):
         raise PipelineError("two runs would share one bag directory name")
-    # Build every plant and controller first: a refused parameter stops the pipeline
-    # before anything runs.
+    jobs = default_jobs() if jobs is None else jobs
+    if jobs < 1:
+        raise PipelineError(f"--jobs: must be >= 1, got {jobs}")
     prepared = [prepare_run(sc, spec) for sc, spec in plan]
     bags_dir.mkdir(parents=True, exist_ok=True)
+    _WORK[:] = [(sc, spec, ready, bags_dir)
+                for (sc, spec), ready in zip(plan, prepared, strict=True)]
     paths, timings = [], []
-    for i, ((sc, spec), ready) in enumerate(zip(plan, prepared, strict=True), 1):
-        result = run_controller(sc, spec, ready)
-        start = time.perf_counter()
-        paths.append(record_run(result, bags_dir))
-        bag_s = time.perf_counter() - start
-        timing = RunTiming(result.name, sc.duration, result.wall_s, bag_s, result.diagnostics_s)
-        timings.append(timing)
-        if progress is not None:
-            progress(f"[{i}/{len(plan)}] {sc.name} / {spec.name} ... {sc.duration:g} s simulated"
-                     f" in {result.wall_s:.2f} s ({timing.realtime_factor:.0f}x real time),"
-                     f" diagnostics {result.diagnostics_s:.2f} s, bag {bag_s:.2f} s")
+    try:
+        parallel = (jobs > 1 and len(plan) > 1
+                    and "fork" in multiprocessing.get_all_start_methods())
+        if parallel:
+            pool = multiprocessing.get_context("fork").Pool(min(jobs, len(plan)))
+            results = pool.imap(_run_one, range(len(plan)))
+        else:
+            pool = None
+            results = map(_run_one, range(len(plan)))
+        try:
+            for i, ((sc, spec), (path, timing)) in enumerate(zip(plan, results, strict=True), 1):
+                paths.append(path)
+                timings.append(timing)
+                if progress is not None:
+                    progress(f"[{i}/{len(plan)}] {sc.name} / {spec.name} ... {sc.duration:g} s"
+                             f" simulated in {timing.stepping_s:.2f} s"
+                             f" ({timing.realtime_factor:.0f}x real time), diagnostics"
+                             f" {timing.diagnostics_s:.2f} s, bag {timing.bag_s:.2f} s")
+        finally:
+            if pool is not None:
+                pool.terminate()
+                pool.join()
+    finally:
+        _WORK.clear()
     return paths, timings
 
 
@@ -265,7 +308,7 @@ def _swap_into(tmp: Path, out: Path) -> None:
 
 def run_pipeline(scenarios: Sequence[Scenario], out: Path, *, command: str,
                  controllers: Sequence[str] | None = None, figures: bool = True,
-                 table2_scenario: str | None = None,
+                 table2_scenario: str | None = None, jobs: int | None = None,
                  progress: Progress | None = _stderr) -> tuple[dict[str, Any], Timings]:
     """Run, record, analyse and report ``scenarios`` into ``out`` (all or nothing)."""
     start = time.perf_counter()
@@ -279,7 +322,7 @@ def run_pipeline(scenarios: Sequence[Scenario], out: Path, *, command: str,
     try:
         tmp.mkdir(parents=True)
         bags, timings.runs = run_scenarios(scenarios, tmp / "bags", controllers=controllers,
-                                           progress=progress)
+                                           jobs=jobs, progress=progress)
         t0 = time.perf_counter()
         doc, data = analyse_bags(bags, tmp, table2_scenario=table2_scenario, command=command)
         timings.metrics_s = time.perf_counter() - t0
@@ -296,6 +339,7 @@ def run_pipeline(scenarios: Sequence[Scenario], out: Path, *, command: str,
 
 
 def reproduce(out: str | Path, *, extra_table_i: bool = True, figures: bool = True,
+              jobs: int | None = None,
               progress: Progress | None = _stderr) -> tuple[dict[str, Any], Timings]:
     """The paper reproduction into ``out`` (see the module docstring)."""
     shipped = shipped_scenarios()
@@ -307,4 +351,4 @@ def reproduce(out: str | Path, *, extra_table_i: bool = True, figures: bool = Tr
         scenarios.append(table_i_variant(scenarios[1]))
     command = f"heli-experiments reproduce --out {out}"
     return run_pipeline(scenarios, Path(out), command=command, figures=figures,
-                        table2_scenario=REPRODUCTION[1], progress=progress)
+                        table2_scenario=REPRODUCTION[1], jobs=jobs, progress=progress)

@@ -69,6 +69,9 @@ class ScenarioError(ValueError):
         where = f"{source}:{line}" if line is not None else source
         super().__init__(f"{where}: {field}: {reason}" if field else f"{where}: {reason}")
 
+    def __reduce__(self) -> tuple[Any, ...]:  # picklable across worker processes
+        return (type(self), (self.source, self.field, self.reason, self.line))
+
 
 @dataclass(frozen=True)
 class Event:
