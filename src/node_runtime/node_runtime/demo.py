@@ -6,7 +6,8 @@ rclpy too). ``ros2 run node_runtime <name>`` or the console scripts of the same 
 * ``param_demo``: parameters with descriptors (ranges, read-only) and an on-set callback
   that refuses unknown ``mode`` values with a reason.
 * ``sim_clock``: publishes ``clock`` (rosgraph_msgs/Clock) in steps of ``step`` s every
-  ``period`` s of wall time, ``count`` times (-1: forever).
+  ``period`` s of wall time, ``count`` times (-1: forever), starting once
+  ``wait_for_subscribers`` subscribers are matched.
 * ``sim_timer``: a timer of ``period`` s on the node clock; run with
   ``-p use_sim_time:=true`` it ticks on the ``clock`` topic's time.
 * ``add_two_ints_server``: example_interfaces/srv/AddTwoInts on ``add_two_ints``.
@@ -102,6 +103,7 @@ class SimClock(rt.Node):
         period = self.declare_parameter("period", 0.01).value
         self.remaining = self.declare_parameter("count", -1).value
         self.now_ns = round(self.declare_parameter("start", 0.0).value * 1e9)
+        self.wait_for = self.declare_parameter("wait_for_subscribers", 0).value
         self.pub = self.create_publisher(Clock, "clock", 10)
         self.timer = self.create_timer(period, self.tick,
                                        clock=rt.Clock(clock_type=rt.ClockType.STEADY_TIME))
@@ -110,6 +112,8 @@ class SimClock(rt.Node):
         if self.remaining == 0:
             self.timer.cancel()
             return
+        if self.pub.get_subscription_count() < self.wait_for:
+            return  # hold time still until the expected subscribers are there
         self.now_ns += self.step_ns
         msg = Clock()
         msg.clock = rt.Time(nanoseconds=self.now_ns).to_msg()

@@ -432,9 +432,10 @@ class Node:
             desc = copy.deepcopy(desc)
             desc.name = pname
             if isinstance(value, Parameter.Type):
-                ptype, value = value, None
+                ptype, value = value, None  # typed, no value yet ("uninitialized")
+                store_type = Parameter.Type.NOT_SET
             else:
-                ptype = Parameter.Type.from_parameter_value(value)
+                ptype = store_type = Parameter.Type.from_parameter_value(value)
             if ptype is Parameter.Type.NOT_SET and desc.type == 0:
                 desc.dynamic_typing = True
             if not desc.dynamic_typing:
@@ -448,7 +449,7 @@ class Node:
                         Parameter.Type(desc.type))
                 declared.append(Parameter(pname, override.type_, override.value))
             else:
-                declared.append(Parameter(pname, ptype, value))
+                declared.append(Parameter(pname, store_type, value))
             descriptors[pname] = desc
         result = self._set_atomically(declared, descriptors=descriptors, declaring=True)
         if not result.successful:

@@ -208,7 +208,8 @@ def check_descriptor(parameter: Parameter, descriptor: Any, *,
     T = Parameter.Type
     if not descriptor.dynamic_typing and descriptor.type != T.NOT_SET.value:
         expected = T(descriptor.type)
-        if parameter.type_ is not expected:
+        uninitialized = declaring and parameter.type_ is T.NOT_SET
+        if parameter.type_ is not expected and not uninitialized:
             return (f"Wrong parameter type for '{name}': expected {expected}, "
                     f"got {parameter.type_}")
     value = parameter.value

@@ -1,0 +1,137 @@
+"""Real processes on loopback: demo nodes, the ``ros2z`` CLI and the ``zenoh_router``
+entry point, each a separate Python process; no fake middleware."""
+
+from __future__ import annotations
+
+import re
+import signal
+import time
+from pathlib import Path
+
+import yaml
+
+
+def test_talker_and_listener_in_separate_processes(procs) -> None:
+    talker = procs.node("talker", "-p", "period:=0.05")
+    listener = procs.node("listener")
+    heard = listener.wait_for(r"I heard: \[Hello World: \d+\]", timeout=15, count=5)
+    numbers = [int(re.search(r"(\d+)\]$", line).group(1)) for line in heard]
+    assert numbers == sorted(numbers) and len(set(numbers)) == len(numbers)
+    published = {int(m) for line in talker.matching(r"Publishing") for m in
+                 re.findall(r"(\d+)'$", line)}
+    assert set(numbers) <= published
+    assert len(talker.matching(r"\[node_runtime\] using the embedded")) == 1  # logged once
+
+
+def test_late_joiner_gets_the_transient_local_sample(procs) -> None:
+    talker = procs.node("latched_talker", "-p", "data:=latched-42")
+    talker.wait_for("Published once", timeout=15)
+    time.sleep(0.5)  # the publication is over well before anyone subscribes
+    out = procs.ros2z("--timeout", "5", "topic", "echo", "/latched", "--once")
+    assert out.returncode == 0, out.stderr
+    assert yaml.safe_load(out.stdout.split("---")[0]) == {"data": "latched-42"}
+
+
+def test_parameters_from_another_process_with_the_cli(procs) -> None:
+    node = procs.node("param_demo")
+    node.wait_for(r"\[node_runtime\] using", timeout=15)
+    procs.wait_graph(lambda names: "/param_demo" in names)
+
+    listed = procs.ros2z("param", "list", "/param_demo")
+    assert listed.returncode == 0, listed.stderr
+    assert listed.stdout.split() == ["frozen", "gain", "horizon", "mode", "use_sim_time"]
+
+    refused = procs.ros2z("param", "set", "/param_demo", "gain", "20.0")
+    assert refused.returncode == 1
+    assert "Set parameter failed" in refused.stderr and "[0.0, 10.0]" in refused.stderr
+    assert procs.ros2z("param", "get", "/param_demo", "gain").stdout.strip() == \
+        "Double value is: 1.0"                                  # the old value stays
+
+    refused = procs.ros2z("param", "set", "/param_demo", "mode", "crazy")
+    assert refused.returncode == 1
+    assert "mode must be one of solidary, selfish, got 'crazy'" in refused.stderr
+    refused = procs.ros2z("param", "set", "/param_demo", "frozen", "thawed")
+    assert refused.returncode == 1 and "read-only" in refused.stderr
+    refused = procs.ros2z("param", "set", "/param_demo", "gain", "2")
+    assert refused.returncode == 1 and "expected Type.DOUBLE" in refused.stderr
+
+    accepted = procs.ros2z("param", "set", "/param_demo", "gain", "2.5")
+    assert accepted.returncode == 0 and "Set parameter successful" in accepted.stdout
+    node.wait_for(r"parameter gain := 2\.5")
+    dump = yaml.safe_load(procs.ros2z("param", "dump", "/param_demo").stdout)
+    assert dump == {"/param_demo": {"ros__parameters": {
+        "frozen": "fixed", "gain": 2.5, "horizon": 10, "mode": "solidary",
+        "use_sim_time": False}}}
+    missing = procs.ros2z("param", "get", "/param_demo", "nope")
+    assert missing.returncode == 1 and "Parameter not set" in missing.stderr
+    absent = procs.ros2z("--timeout", "0.5", "param", "get", "/no_such_node", "x")
+    assert absent.returncode == 1 and "Node not found" in absent.stderr
+
+
+def test_node_list_shows_a_node_and_drops_it_after_sigkill(procs) -> None:
+    listener = procs.node("listener")
+    procs.wait_graph(lambda names: "/listener" in names)
+    listener.popen.kill()
+    listener.popen.wait(5)
+    procs.wait_graph(lambda names: "/listener" not in names)
+
+
+def test_sigint_and_sigterm_shut_down_cleanly(procs) -> None:
+    talker = procs.node("talker", "-p", "period:=0.1")
+    listener = procs.node("listener")
+    procs.wait_graph(lambda names: {"/talker", "/listener"} <= set(names))
+    procs.wait_graph(lambda topics: "/chatter" in topics, ("topic", "list"))
+    assert talker.stop(signal.SIGINT) == 0
+    assert listener.stop(signal.SIGTERM) == 0
+    assert not talker.matching("Traceback") and not listener.matching("Traceback")
+    procs.wait_graph(lambda names: not {"/talker", "/listener"} & set(names))
+    procs.wait_graph(lambda topics: "/chatter" not in topics, ("topic", "list"))
+
+
+def test_params_file_and_remaps(procs, tmp_path: Path) -> None:
+    params = tmp_path / "talker.yaml"
+    params.write_text(yaml.safe_dump({
+        "/**": {"ros__parameters": {"period": 5.0}},
+        "/robots/chatty": {"ros__parameters": {"period": 0.05}},
+    }))
+    procs.node("talker", "--params-file", str(params), "-r", "__node:=chatty",
+               "-r", "__ns:=/robots", "-r", "chatter:=/robots/chat")
+    procs.wait_graph(lambda names: "/robots/chatty" in names)
+    got = procs.ros2z("param", "get", "/robots/chatty", "period")
+    assert got.stdout.strip() == "Double value is: 0.05", got.stderr
+    topics = procs.wait_graph(lambda t: "/robots/chat" in t, ("topic", "list"))
+    assert "/chatter" not in topics
+    echo = procs.ros2z("--timeout", "5", "topic", "echo", "/robots/chat", "--once")
+    assert echo.returncode == 0 and "Hello World" in echo.stdout
+    hz = procs.ros2z("topic", "hz", "/robots/chat", "--duration", "2")
+    rates = [float(x) for x in re.findall(r"average rate: ([\d.]+)", hz.stdout)]
+    assert rates and 5.0 < rates[-1] < 40.0                 # ~20 Hz, loosely
+
+
+def test_sim_time_timer_driven_by_a_clock_publisher(procs) -> None:
+    timer = procs.node("sim_timer", "-p", "use_sim_time:=true", "-p", "period:=0.1")
+    procs.wait_graph(lambda names: "/sim_timer" in names)
+    procs.node("sim_clock", "-p", "step:=0.05", "-p", "period:=0.05", "-p", "count:=20",
+               "-p", "wait_for_subscribers:=1")
+    ticks = timer.wait_for(r"tick \d+ at t=\d+ ns", timeout=20, count=10)
+    times = [int(re.search(r"t=(\d+) ns", line).group(1)) for line in ticks]
+    assert times == [k * 100_000_000 for k in range(1, 11)]   # 0.1 s .. 1.0 s of sim time
+    time.sleep(0.5)
+    assert len(timer.matching(r"tick \d+ at")) == 10          # the clock stopped at 1.0 s
+
+
+def test_router_restart_is_reconnected(make_harness) -> None:
+    h = make_harness(90 + int(time.time()) % 10)
+    try:
+        h.router.start()
+        h.node("talker", "-p", "period:=0.1")
+        first = h.node("listener")
+        first.wait_for("I heard", timeout=15)
+        h.router.stop()
+        time.sleep(1.0)
+        h.router.start()
+        second = h.node("listener")                # discovers the talker via the new router
+        second.wait_for("I heard", timeout=20, count=3)
+        h.wait_graph(lambda names: {"/talker", "/listener"} <= set(names), timeout=15)
+    finally:
+        h.cleanup()

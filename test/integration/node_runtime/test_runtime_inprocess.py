@@ -1,0 +1,272 @@
+"""The embedded runtime inside one process (real Zenoh sessions through a router):
+executor semantics, robustness counters, QoS queues, transient local, services, timers on
+wall and sim time, graph queries."""
+
+from __future__ import annotations
+
+import threading
+
+import pytest
+
+from node_runtime.embedded import (
+    Clock,
+    ClockType,
+    DurabilityPolicy,
+    Node,
+    Parameter,
+    QoSProfile,
+    SingleThreadedExecutor,
+    Time,
+)
+from node_runtime.embedded import endpoints as endpoints_module
+from node_runtime.embedded.executor import Timer
+from node_runtime.embedded.messages import get_message, get_service
+
+String = get_message("std_msgs/msg/String")
+ClockMsg = get_message("rosgraph_msgs/msg/Clock")
+AddTwoInts = get_service("example_interfaces/srv/AddTwoInts")
+
+
+def _pair(context):
+    talker = Node("talker", context=context, start_parameter_services=False)
+    listener = Node("listener", context=context, start_parameter_services=False)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(talker)
+    executor.add_node(listener)
+    return talker, listener, executor
+
+
+def _wait_matched(executor, pub, spin, n=1):
+    assert spin(executor, lambda: pub.get_subscription_count() >= n, 3.0)
+
+
+def test_callbacks_run_on_the_spinning_thread_one_per_spin_once(context, spin) -> None:
+    talker, listener, executor = _pair(context)
+    threads, got = set(), []
+
+    def on_msg(msg):
+        threads.add(threading.get_ident())
+        got.append(msg.data)
+
+    sub = listener.create_subscription(String, "chatter", on_msg, 10)
+    pub = talker.create_publisher(String, "chatter", 10)
+    _wait_matched(executor, pub, spin)
+    executor.remove_node(listener)               # let three samples queue up
+    for i in range(3):
+        pub.publish(String(data=str(i)))
+    assert spin(executor, lambda: sub.stats.received == 3, 3.0)
+    assert got == []                             # delivered only by spinning
+    executor.add_node(listener)
+    executor.spin_once(timeout_sec=1.0)
+    assert len(got) == 1                         # exactly one callback per spin_once
+    assert spin(executor, lambda: len(got) == 3, 3.0)
+    assert got == ["0", "1", "2"]
+    assert threads == {threading.get_ident()}
+
+
+def test_a_raising_callback_is_logged_counted_and_the_node_lives_on(context, spin,
+                                                                   capfd) -> None:
+    talker, listener, executor = _pair(context)
+    got = []
+
+    def on_msg(msg):
+        if msg.data == "bad":
+            raise ValueError("boom")
+        got.append(msg.data)
+
+    sub = listener.create_subscription(String, "chatter", on_msg, 10)
+    pub = talker.create_publisher(String, "chatter", 10)
+    _wait_matched(executor, pub, spin)
+    for text in ("bad", "good"):
+        pub.publish(String(data=text))
+    assert spin(executor, lambda: got == ["good"], 3.0)
+    assert sub.stats.callback_errors == 1 and listener.callback_errors == 1
+    err = capfd.readouterr().err
+    assert "ValueError: boom" in err and "Traceback" in err and "node continues" in err
+
+
+def test_malformed_and_oversized_payloads_are_counted_and_dropped(context, spin,
+                                                                  monkeypatch) -> None:
+    talker, listener, executor = _pair(context)
+    got = []
+    sub = listener.create_subscription(String, "chatter", lambda m: got.append(m.data), 10)
+    pub = talker.create_publisher(String, "chatter", 10)
+    _wait_matched(executor, pub, spin)
+    raw = context.session.declare_publisher(sub.keyexpr)
+    raw.put(b"\x00\x01\x00\x00\xff\xff\xff\x7fnot a string")   # absurd length
+    raw.put(b"garbage")                                        # no CDR header
+    monkeypatch.setattr(endpoints_module, "MAX_PAYLOAD_BYTES", 64)
+    raw.put(bytes(65))
+    pub.publish(String(data="after"))
+    assert spin(executor, lambda: got == ["after"], 3.0)
+    assert sub.stats.dropped_malformed == 2
+    assert sub.stats.dropped_oversized == 1
+    assert sub.stats.delivered == 1
+    raw.undeclare()
+
+
+def test_keep_last_depth_keeps_the_newest(context, spin) -> None:
+    talker, listener, executor = _pair(context)
+    got = []
+    sub = listener.create_subscription(String, "chatter", lambda m: got.append(m.data), 3)
+    pub = talker.create_publisher(String, "chatter", 10)
+    _wait_matched(executor, pub, spin)
+    executor.remove_node(listener)           # not spun: samples wait in the queue
+    for i in range(10):
+        pub.publish(String(data=str(i)))
+    assert spin(executor, lambda: sub.stats.received == 10, 3.0)
+    executor.add_node(listener)
+    assert spin(executor, lambda: len(got) == 3, 3.0)
+    assert got == ["7", "8", "9"] and sub.stats.dropped_overflow == 7
+
+
+def test_transient_local_late_joiner_gets_the_cached_samples(context, spin) -> None:
+    talker, listener, executor = _pair(context)
+    latched = QoSProfile(depth=2, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pub = talker.create_publisher(String, "latched", latched)
+    for i in range(3):
+        pub.publish(String(data=f"m{i}"))
+    got = []
+    listener.create_subscription(String, "latched", lambda m: got.append(m.data), latched)
+    assert spin(executor, lambda: len(got) == 2, 5.0)
+    assert got == ["m1", "m2"]
+    volatile = []
+    listener.create_subscription(String, "latched", lambda m: volatile.append(m.data), 10)
+    pub.publish(String(data="m3"))
+    assert spin(executor, lambda: "m3" in got and volatile == ["m3"], 5.0)
+
+
+def test_services_async_sync_and_missing(context, spin) -> None:
+    server = Node("server", context=context, start_parameter_services=False)
+    caller = Node("caller", context=context, start_parameter_services=False)
+    server.create_service(AddTwoInts, "add_two_ints",
+                          lambda req, res: (setattr(res, "sum", req.a + req.b), res)[1])
+    client = caller.create_client(AddTwoInts, "add_two_ints")
+    assert client.wait_for_service(3.0)
+    # no executor needed for the blocking call when the server spins elsewhere:
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(server)
+    stop = threading.Event()
+    spinner = threading.Thread(target=lambda: [executor.spin_once(0.05)
+                                               for _ in iter(lambda: stop.is_set(), True)])
+    spinner.start()
+    try:
+        assert client.call(AddTwoInts.Request(a=20, b=22), timeout_sec=3.0).sum == 42
+        futures = [client.call_async(AddTwoInts.Request(a=i, b=i)) for i in range(5)]
+        assert all(f._wait(3.0) for f in futures)
+        assert [f.result().sum for f in futures] == [0, 2, 4, 6, 8]
+    finally:
+        stop.set()
+        spinner.join(3)
+    nobody = caller.create_client(AddTwoInts, "nobody_home")
+    assert not nobody.wait_for_service(0.2)
+    with pytest.raises(TimeoutError):
+        nobody.call(AddTwoInts.Request(a=1, b=1), timeout_sec=2.0)
+    with pytest.raises(TypeError):
+        client.call_async(String())
+
+
+def test_a_raising_service_callback_sends_no_reply_and_is_counted(context, spin) -> None:
+    server = Node("server", context=context, start_parameter_services=False)
+    service = server.create_service(AddTwoInts, "broken",
+                                    lambda req, res: 1 / 0)
+    caller = Node("caller", context=context, start_parameter_services=False)
+    client = caller.create_client(AddTwoInts, "broken")
+    assert client.wait_for_service(3.0)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(server)
+    executor.add_node(caller)
+    future = client.call_async(AddTwoInts.Request(a=1, b=2))
+    assert spin(executor, future.done, 5.0)
+    assert isinstance(future.exception(), TimeoutError)
+    assert service.stats.callback_errors == 1
+
+
+def test_timer_schedule_follows_rcl() -> None:
+    """On a controllable clock: exactly one period forward; missed periods are skipped."""
+    from node_runtime.embedded.clock import ROSClock
+
+    clock = ROSClock()
+    clock._set_ros_time_is_active(True)
+    clock.set_ros_time_override(Time(seconds=10))
+
+    class FakeNode:
+        def __init__(self):
+            self._timers = set()
+
+        def _wake(self):
+            pass
+
+    timer = Timer(lambda: None, 100_000_000, clock, FakeNode())
+    assert not timer.is_ready()
+    clock.set_ros_time_override(Time(seconds=10, nanoseconds=100_000_000))
+    assert timer.is_ready()
+    timer._call()
+    assert timer.time_until_next_call() == 100_000_000
+    clock.set_ros_time_override(Time(seconds=10, nanoseconds=450_000_000))   # 2.5 periods late
+    assert timer.is_ready()
+    timer._call()
+    assert timer.time_until_next_call() == 50_000_000                       # back on the grid
+    clock.set_ros_time_override(Time(seconds=1))                              # time went back
+    assert not timer.is_ready()
+    assert timer.time_until_next_call() == 100_000_000
+    timer.cancel()
+    assert not timer.is_ready() and timer.time_until_next_call() is None
+
+
+def test_sim_time_timer_is_driven_by_clock_messages(context, spin) -> None:
+    sim = Node("sim_node", context=context, start_parameter_services=False,
+               parameter_overrides=[Parameter("use_sim_time", value=True)])
+    source = Node("clock_source", context=context, start_parameter_services=False)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(sim)
+    executor.add_node(source)
+    assert sim.get_clock().ros_time_is_active
+    assert sim.get_clock().now().nanoseconds == 0          # nothing received yet
+    stamps = []
+    sim.create_timer(0.1, lambda: stamps.append(sim.get_clock().now().nanoseconds))
+    wall_ticks = []
+    sim.create_timer(0.01, lambda: wall_ticks.append(1),
+                     clock=Clock(clock_type=ClockType.STEADY_TIME))
+    pub = source.create_publisher(ClockMsg, "/clock", 10)
+    _wait_matched(executor, pub, spin)
+    for step in range(1, 11):                               # 0.05 s .. 0.5 s of sim time
+        msg = ClockMsg()
+        msg.clock = Time(nanoseconds=step * 50_000_000).to_msg()
+        pub.publish(msg)
+        target = step * 50_000_000
+        assert spin(executor, lambda t=target: sim.get_clock().now().nanoseconds == t, 3.0)
+        executor.spin_once(timeout_sec=0.0)
+    assert spin(executor, lambda: len(stamps) == 5, 2.0)
+    assert stamps == [100_000_000, 200_000_000, 300_000_000, 400_000_000, 500_000_000]
+    assert spin(executor, lambda: bool(wall_ticks), 2.0)    # the wall timer runs meanwhile
+    # switching sim time off at run time goes back to the system clock
+    assert sim.set_parameters([Parameter("use_sim_time", value=False)])[0].successful
+    assert sim.get_clock().now().nanoseconds > 1_000_000_000_000_000_000
+
+
+def test_graph_queries_and_destroy_node(context, spin) -> None:
+    talker, listener, executor = _pair(context)
+    pub = talker.create_publisher(String, "chatter", 10)
+    listener.create_subscription(String, "chatter", lambda m: None, 10)
+    assert spin(executor, lambda: talker.count_subscribers("chatter") == 1
+                and talker.count_publishers("/chatter") == 1, 3.0)
+    assert ("/chatter", ["std_msgs/msg/String"]) in talker.get_topic_names_and_types()
+    assert {("talker", "/"), ("listener", "/")} <= set(
+        talker.get_node_names_and_namespaces())
+    listener.destroy_node()
+    assert spin(executor, lambda: pub.get_subscription_count() == 0
+                and "listener" not in talker.get_node_names(), 3.0)
+
+
+def test_namespace_and_remaps_from_cli_args(context, spin) -> None:
+    node = Node("talker", context=context, start_parameter_services=False,
+                cli_args=["-r", "__ns:=/robot", "-r", "__node:=mover", "-r",
+                          "chatter:=/shared/chat", "-p", "rate:=5"])
+    assert node.get_fully_qualified_name() == "/robot/mover"
+    pub = node.create_publisher(String, "chatter", 10)
+    assert pub.topic_name == "/shared/chat"
+    assert node.create_publisher(String, "other", 10).topic_name == "/robot/other"
+    assert node.create_publisher(String, "~/private", 10).topic_name == \
+        "/robot/mover/private"
+    assert node.declare_parameter("rate", 1).value == 5
