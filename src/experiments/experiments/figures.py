@@ -16,7 +16,15 @@ import numpy as np
 
 from experiments.rundata import RunData
 
-__all__ = ["FigureRun", "plot_control", "plot_outputs", "scenario_figures"]
+__all__ = [
+    "FigureRun",
+    "FigureTask",
+    "draw_figures",
+    "plot_control",
+    "plot_outputs",
+    "scenario_figure_tasks",
+    "scenario_figures",
+]
 
 _DEG = 180.0 / np.pi
 _COLOURS = ("tab:blue", "tab:red", "tab:green", "tab:purple", "tab:orange", "tab:brown")
@@ -111,35 +119,86 @@ def plot_control(runs: Sequence[FigureRun], path: str | Path, *, title: str,
     return _finish(plt, fig, axes, title, path)
 
 
-def scenario_figures(stem: str, runs: Sequence[FigureRun], out_dir: str | Path, *,
-                     title: str, zoom: tuple[float, float] | None,
-                     limits: tuple[tuple[float, float], tuple[float, float]] | None,
-                     numbers: Sequence[int] | None = None,
-                     outputs_only: bool = False) -> list[Path]:
-    """The outputs and control figures of one scenario, and their zooms if ``zoom``.
+@dataclass
+class FigureTask:
+    """One figure to draw: :func:`plot_outputs` or :func:`plot_control` and its arguments."""
 
-    ``outputs_only`` draws the outputs figure alone (for extra runs).
-    ``numbers`` gives the paper's figure numbers (outputs, control, zoom outputs, zoom
-    control) used in the file names, e.g. ``fig5_exp2_constrained_outputs.png``.
+    kind: str  # "outputs" or "control"
+    runs: Sequence[FigureRun]
+    path: Path
+    options: dict[str, Any]
+
+    def draw(self) -> Path:
+        plot = plot_outputs if self.kind == "outputs" else plot_control
+        return plot(self.runs, self.path, **self.options)
+
+
+def scenario_figure_tasks(stem: str, runs: Sequence[FigureRun], out_dir: str | Path, *,
+                          title: str, zoom: tuple[float, float] | None,
+                          limits: tuple[tuple[float, float], tuple[float, float]] | None,
+                          numbers: Sequence[int] | None = None,
+                          outputs_only: bool = False) -> list[FigureTask]:
+    """The figures of one scenario: outputs and control, and their zooms if ``zoom``.
+
+    ``outputs_only`` keeps the outputs figure alone (for extra runs). ``numbers`` gives the
+    paper's figure numbers (outputs, control, zoom outputs, zoom control) used in the file
+    names, e.g. ``fig5_exp2_constrained_outputs.png``.
     """
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     nums = list(numbers) if numbers is not None else []
 
     def name(i: int, kind: str) -> Path:
         prefix = f"fig{nums[i]}_" if i < len(nums) else ""
         return out_dir / f"{prefix}{stem}_{kind}.png"
 
-    paths = [plot_outputs(runs, name(0, "outputs"), title=f"{title}: outputs")]
+    tasks = [FigureTask("outputs", runs, name(0, "outputs"), {"title": f"{title}: outputs"})]
     if outputs_only:
-        return paths
-    paths.append(plot_control(runs, name(1, "control"), title=f"{title}: control efforts",
-                              limits=limits))
+        return tasks
+    tasks.append(FigureTask("control", runs, name(1, "control"),
+                            {"title": f"{title}: control efforts", "limits": limits}))
     if zoom is not None:
-        start = max(0.0, zoom[0] - 0.5)
-        paths.append(plot_outputs(runs, name(2, "zoom_outputs"), window=(start, zoom[1]),
-                                  title=f"{title}: zoom {zoom[0]:g}-{zoom[1]:g} s, outputs"))
-        paths.append(plot_control(runs, name(3, "zoom_control"), window=(start, zoom[1]),
-                                  limits=limits, requested=True,
-                                  title=f"{title}: zoom {zoom[0]:g}-{zoom[1]:g} s, control"))
-    return paths
+        span = (max(0.0, zoom[0] - 0.5), zoom[1])
+        label = f"{title}: zoom {zoom[0]:g}-{zoom[1]:g} s"
+        tasks.append(FigureTask("outputs", runs, name(2, "zoom_outputs"),
+                                {"title": f"{label}, outputs", "window": span}))
+        tasks.append(FigureTask("control", runs, name(3, "zoom_control"),
+                                {"title": f"{label}, control", "window": span,
+                                 "limits": limits, "requested": True}))
+    return tasks
+
+
+_TASKS: list[FigureTask] = []
+
+
+def _draw_one(index: int) -> Path:
+    return _TASKS[index].draw()
+
+
+def draw_figures(tasks: Sequence[FigureTask], *, jobs: int = 1) -> list[Path]:
+    """Draw ``tasks`` (in forked worker processes when ``jobs > 1``); their paths, in order."""
+    import multiprocessing
+
+    if not tasks:
+        return []
+    for task in tasks:
+        task.path.parent.mkdir(parents=True, exist_ok=True)
+    _pyplot()  # imported once, before any fork
+    if jobs <= 1 or len(tasks) == 1 or "fork" not in multiprocessing.get_all_start_methods():
+        return [task.draw() for task in tasks]
+    _TASKS[:] = tasks
+    try:
+        with multiprocessing.get_context("fork").Pool(min(jobs, len(tasks))) as pool:
+            return pool.map(_draw_one, range(len(tasks)))
+    finally:
+        _TASKS.clear()
+
+
+def scenario_figures(stem: str, runs: Sequence[FigureRun], out_dir: str | Path, *,
+                     title: str, zoom: tuple[float, float] | None,
+                     limits: tuple[tuple[float, float], tuple[float, float]] | None,
+                     numbers: Sequence[int] | None = None,
+                     outputs_only: bool = False) -> list[Path]:
+    """Draw the figures of :func:`scenario_figure_tasks` here and now."""
+    return draw_figures(scenario_figure_tasks(stem, runs, out_dir, title=title, zoom=zoom,
+                                              limits=limits, numbers=numbers,
+                                              outputs_only=outputs_only))

@@ -243,11 +243,12 @@ def analyse_bags(bags: Sequence[Path], base: Path, *, table2_scenario: str | Non
     return metrics_document(entries, table2_scenario=table2_scenario, command=command), data
 
 
-def make_figures(doc: dict[str, Any], data: dict[str, Any], figures_dir: Path) -> list[Path]:
+def make_figures(doc: dict[str, Any], data: dict[str, Any], figures_dir: Path, *,
+                 jobs: int | None = None) -> list[Path]:
     """The figures of every scenario in ``doc`` (Figs 3-8 for the paper's scenarios)."""
-    from experiments.figures import FigureRun, scenario_figures
+    from experiments.figures import FigureRun, draw_figures, scenario_figure_tasks
 
-    paths: list[Path] = []
+    tasks = []
     scenarios = dict.fromkeys(e["scenario"] for e in doc["runs"].values())
     for scen in scenarios:
         members = [(n, e) for n, e in doc["runs"].items() if e["scenario"] == scen]
@@ -260,14 +261,15 @@ def make_figures(doc: dict[str, Any], data: dict[str, Any], figures_dir: Path) -
         limits = (tuple(first["limits"]["v_min"]), tuple(first["limits"]["v_max"]))
         extra = scen.endswith(TABLE_I_SUFFIX) and scen[:-len(TABLE_I_SUFFIX)] in PAPER_FIGURES
         title = scen + (" (extra: Table I plant)" if extra else "")
-        paths += scenario_figures(scen, runs, figures_dir, title=title, zoom=zoom,
-                                  limits=limits, numbers=PAPER_FIGURES.get(scen),
-                                  outputs_only=extra)
-    return paths
+        tasks += scenario_figure_tasks(scen, runs, figures_dir, title=title, zoom=zoom,
+                                       limits=limits, numbers=PAPER_FIGURES.get(scen),
+                                       outputs_only=extra)
+    return draw_figures(tasks, jobs=default_jobs() if jobs is None else jobs)
 
 
 def write_outputs(out: Path, doc: dict[str, Any], data: dict[str, Any], *, command: str,
-                  figures: bool = True, timings: Timings | None = None) -> None:
+                  figures: bool = True, timings: Timings | None = None,
+                  jobs: int | None = None) -> None:
     """Write ``metrics.json``, ``figures/`` and ``report.md`` into ``out``."""
     from experiments.report import render_report
 
@@ -280,7 +282,7 @@ def write_outputs(out: Path, doc: dict[str, Any], data: dict[str, Any], *, comma
         fig_dir = out / "figures"
         if fig_dir.exists():
             shutil.rmtree(fig_dir)
-        fig_paths = make_figures(doc, data, fig_dir)
+        fig_paths = make_figures(doc, data, fig_dir, jobs=jobs)
     t_figures = time.perf_counter()
     rel = [str(p.relative_to(out)) for p in fig_paths]
     (out / "report.md").write_text(render_report(doc, figures=rel, command=command),
@@ -326,7 +328,8 @@ def run_pipeline(scenarios: Sequence[Scenario], out: Path, *, command: str,
         t0 = time.perf_counter()
         doc, data = analyse_bags(bags, tmp, table2_scenario=table2_scenario, command=command)
         timings.metrics_s = time.perf_counter() - t0
-        write_outputs(tmp, doc, data, command=command, figures=figures, timings=timings)
+        write_outputs(tmp, doc, data, command=command, figures=figures, timings=timings,
+                      jobs=jobs)
         _swap_into(tmp, out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
