@@ -236,10 +236,12 @@ def analyse_bags(bags: Sequence[Path], base: Path, *, table2_scenario: str | Non
                  command: str | None = None) -> tuple[dict[str, Any], dict[str, Any]]:
     """Metrics of every bag: the ``metrics.json`` document and each run's signals."""
     entries, data = [], {}
+    names = [bag.name for bag in bags]
     for bag in bags:
         run, entry = analyse_bag(bag, windows=windows, base=base)
-        entries.append((bag.name, entry))
-        data[bag.name] = run
+        key = bag.name if names.count(bag.name) == 1 else entry["bag"]  # keep keys unique
+        entries.append((key, entry))
+        data[key] = run
     return metrics_document(entries, table2_scenario=table2_scenario, command=command), data
 
 
