@@ -11,8 +11,9 @@ Error indices (Table II of the paper) come in two labelled conventions
     Left-rectangle integrals with time measured from the window start ``t0``:
     ``ISE = Ts Σ e_k²``, ``IAE = Ts Σ |e_k|``, ``ITAE = Ts Σ (t_k - t0) |e_k|``.
 
-Per axis ``e = r - y``; ``total = pitch + yaw``. A window ``[t0, t1)`` holds the samples
-with ``t0 <= t_k < t1`` (compared in integer nanoseconds, so exact).
+Per axis ``e = r - y``; ``total = pitch + yaw``. Times are the run's sim time, from its
+first ``joint_states`` stamp. A window ``[t0, t1)`` holds the samples with
+``t0 <= t_k < t1`` (compared in integer nanoseconds, so exact).
 
 Step-response figures (overshoot, 10-90 % rise time, 2 % settling time) are taken on the
 first setpoint change of an axis inside the window, up to that axis' next change or the
@@ -192,7 +193,7 @@ def window_metrics(run: RunData, t0: float, t1: float, *,
                    v_min: tuple[float, float], v_max: tuple[float, float]) -> dict[str, Any]:
     """Every metric of ``run`` over the window ``[t0, t1)`` (see the module docstring)."""
     Ts = run.Ts
-    sl = window_slice(run.stamps_ns, t0, t1)
+    sl = window_slice(run.rel_stamps_ns, t0, t1)
     if sl.stop <= sl.start:
         raise ValueError(f"window [{t0}, {t1}) s holds no joint_states sample"
                          f" (run covers [{run.t[0]}, {run.t[-1]}] s)")
@@ -221,7 +222,7 @@ def window_metrics(run: RunData, t0: float, t1: float, *,
             "steady_state_error_rad": float(np.mean(err[-n_ss:, i])),
             "step": response,
         }
-    csl = window_slice(run.command_stamps_ns, t0, t1)
+    csl = window_slice(run.rel_command_stamps_ns, t0, t1)
     inputs = {
         name: input_metrics(run.command[csl, j], run.requested[csl, j], Ts=Ts,
                             v_min=v_min[j], v_max=v_max[j])

@@ -5,7 +5,9 @@ what :mod:`experiments.runner` records in memory before writing one. Metrics and
 take a :class:`RunData` and never care how it was made.
 
 Time is kept as integer nanoseconds of sim time (the bags' stamps), so a metric window
-selects samples exactly, with no floating-point rounding at its ends.
+selects samples exactly, with no floating-point rounding at its ends. A run's time is
+counted from its first ``joint_states`` stamp (0 in the bags this package writes; a bag
+stamped with wall-clock time is analysed on the same footing).
 """
 
 from __future__ import annotations
@@ -67,14 +69,29 @@ class RunData:
             raise ValueError("joint_states: stamps must be strictly increasing")
 
     @property
+    def origin_ns(self) -> int:
+        """The run's time origin: the first ``joint_states`` stamp, ns (0 for our bags)."""
+        return int(self.stamps_ns[0])
+
+    @property
+    def rel_stamps_ns(self) -> np.ndarray:
+        """``joint_states`` stamps from the run's origin, ns."""
+        return self.stamps_ns - self.origin_ns
+
+    @property
+    def rel_command_stamps_ns(self) -> np.ndarray:
+        """``motor_voltages`` stamps from the run's origin, ns."""
+        return self.command_stamps_ns - self.origin_ns
+
+    @property
     def t(self) -> np.ndarray:
-        """Sample times of ``joint_states``, s."""
-        return self.stamps_ns * 1e-9
+        """Sample times of ``joint_states`` from the run's origin, s (the run's time)."""
+        return self.rel_stamps_ns * 1e-9
 
     @property
     def command_t(self) -> np.ndarray:
-        """Stamps of ``motor_voltages``, s."""
-        return self.command_stamps_ns * 1e-9
+        """Stamps of ``motor_voltages`` from the run's origin, s."""
+        return self.rel_command_stamps_ns * 1e-9
 
     @property
     def Ts(self) -> float:

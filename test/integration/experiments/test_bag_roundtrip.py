@@ -137,7 +137,8 @@ def test_diagnostics_encoder_equals_rosbags(values):
         assert got == expected
 
 
-def _foreign_bag(path: Path, *, names=("yaw", "pitch"), every_step=True, diag_gap=None):
+def _foreign_bag(path: Path, *, names=("yaw", "pitch"), every_step=True, diag_gap=None,
+                 origin_ns=0):
     """A bag written with rosbags directly, the way another recorder might: joint order
     swapped, setpoint published every step in two layouts (or on change), no clock, no
     disturbance; optionally one diagnostics message without the requested voltages."""
@@ -162,7 +163,7 @@ def _foreign_bag(path: Path, *, names=("yaw", "pitch"), every_step=True, diag_ga
         c = {topic: w.add_connection(topic, TOPIC_TYPES[topic], typestore=ts)
              for topic in ("/joint_states", "/setpoint", "/motor_voltages", "/diagnostics")}
         for k in range(n):
-            ns = k * 20_000_000
+            ns = origin_ns + k * 20_000_000
             h = Header(stamp=Time(sec=ns // 10**9, nanosec=ns % 10**9), frame_id="base")
             w.write(c["/joint_states"], ns, ts.serialize_cdr(JS(
                 header=h, name=list(names), position=y[k, order], velocity=y[k, order] * 0,
@@ -207,6 +208,19 @@ def test_metrics_of_a_bag_made_elsewhere(tmp_path):
     full = entry["windows"]["full"]
     assert full["samples"] == 50
     assert full["axes"]["pitch"]["step"]["step_time_s"] == pytest.approx(0.2)
+
+
+def test_time_counts_from_the_first_sample(tmp_path):
+    """A bag stamped with wall-clock time is analysed like one stamped from zero."""
+    from experiments.analysis import analyse_bag
+
+    _foreign_bag(tmp_path / "zero")
+    _foreign_bag(tmp_path / "epoch", origin_ns=1_700_000_000 * 10**9)
+    windows = {"w": (0.1, 0.7)}
+    _, a = analyse_bag(tmp_path / "zero", windows=windows)
+    _, b = analyse_bag(tmp_path / "epoch", windows=windows)
+    assert a["windows"] == b["windows"]
+    assert a["windows"]["w"]["samples"] == 30
 
 
 def test_missing_topic_and_not_a_bag(tmp_path):
