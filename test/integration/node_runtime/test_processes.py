@@ -17,6 +17,7 @@ def test_talker_and_listener_in_separate_processes(procs) -> None:
     heard = listener.wait_for(r"I heard: \[Hello World: \d+\]", timeout=15, count=5)
     numbers = [int(re.search(r"(\d+)\]$", line).group(1)) for line in heard]
     assert numbers == sorted(numbers) and len(set(numbers)) == len(numbers)
+    talker.wait_for(rf"Publishing: 'Hello World: {numbers[-1]}'")  # it logs after sending
     published = {int(m) for line in talker.matching(r"Publishing") for m in
                  re.findall(r"(\d+)'$", line)}
     assert set(numbers) <= published
