@@ -13,7 +13,6 @@ that path.
 from __future__ import annotations
 
 import io
-import re
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -334,68 +333,100 @@ def _decode_arrays(raw: RawTopic, exact: bool, topic: str, width: int = 2) -> np
     return data
 
 
-def _diag_pattern(key: str) -> re.Pattern[bytes]:
-    """A ``KeyValue`` with key ``key`` in CDR: uint32 len(key)+1, key, NUL, zero padding to
-    4, uint32 len(value)+1, value, NUL. Groups: the value length's low byte, the value
-    (a value length's low byte is never 0 for the short strings the controllers write)."""
-    prefix = (len(key.encode()) + 1).to_bytes(4, "little") + key.encode() + b"\x00"
-    return re.compile(re.escape(prefix) + rb"\x00{0,3}([\x01-\xff])\x00\x00\x00([^\x00]*)\x00")
+_CHUNK = 1 << 26  # bytes per slice of the buffer searched at once (bounds the temporaries)
 
 
-def _parse_values(lengths: Sequence[bytes], values: list[bytes]) -> np.ndarray | None:
-    """Check each value's CDR length byte and parse the values as floats (``None`` if not)."""
-    vals = np.array(values, dtype=np.bytes_)
-    if vals.size and not np.array_equal(
-            np.frombuffer(b"".join(lengths), dtype=np.uint8).astype(np.int64),
-            np.char.str_len(vals).astype(np.int64) + 1):
-        return None
-    try:
-        return vals.astype(np.float64) if vals.size else np.zeros(0)
-    except ValueError:
-        return None
+def _literal_positions(buf: np.ndarray, literal: bytes, lo: int, hi: int) -> np.ndarray:
+    """Start offsets of every occurrence of ``literal`` in ``buf[lo:hi]``, with numpy."""
+    lit = np.frombuffer(literal, dtype=np.uint8)
+    width = lit.size
+    found = []
+    for start in range(lo, hi, _CHUNK):
+        stop = min(hi, start + _CHUNK + width - 1)
+        part = buf[start:stop]
+        cand = np.flatnonzero(part[:part.size - width + 1] == lit[0])
+        for j in range(1, width):
+            cand = cand[part[cand + j] == lit[j]]
+        found.append(cand[cand < _CHUNK] + start)
+    return np.concatenate(found) if found else np.zeros(0, dtype=np.int64)
 
 
-def _diag_scan(raw: RawTopic, key: str) -> np.ndarray | None:
-    """The float value of ``key`` in each message (NaN where absent), by a pattern scan
-    over the buffer; ``None`` if a message holds the key twice or a value is not a number.
+def _u32_at(buf: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    return buf[pos[:, None] + np.arange(4)].copy().view("<u4")[:, 0].astype(np.int64)
 
-    Fast case: the payloads concatenated hold exactly one match per message (a
-    controller's diagnostics dict has unique keys). Otherwise each match in the buffer is
-    located and assigned to its message.
+
+def _diag_scan(raw: RawTopic, keys: Sequence[str],
+               max_value: int = 64) -> dict[str, np.ndarray] | None:
+    """The float value of each of ``keys`` in each message (NaN where absent), found and
+    decoded with numpy; ``None`` where the bytes do not fit (the caller then
+    deserialises message by message).
+
+    A ``KeyValue`` in CDR is: uint32 len(key)+1, key, NUL, zero padding to 4 (relative to
+    the payload after its 4-byte encapsulation header), uint32 len(value)+1, value, NUL.
+    Each occurrence of ``len(key)+1, key, NUL`` is assigned to the diagnostics message
+    holding it (other topics' bytes and messages without the key are handled exactly); a
+    key twice in one message, a value that is not a number or is longer than
+    ``max_value`` bytes, or one that runs past its message refuses the fast path.
     """
     n = len(raw)
-    pattern = _diag_pattern(key)
-    matches = pattern.findall(raw.blob())
-    if len(matches) == n:  # every match is inside a diagnostics payload: one per message
-        lengths, values = zip(*matches, strict=True)
-        numbers = _parse_values(lengths, list(values))
-        if numbers is None:
+    buf = raw.buffer
+    starts, lengths, order = raw.starts_sorted, raw.lengths_sorted, raw.order_by_start
+    lo, hi = int(starts[0]), int((starts + lengths).max())
+    out: dict[str, np.ndarray] = {}
+    # Keys of one length share a search for their common prefix (one pass over the bytes).
+    by_length: dict[int, list[bytes]] = {}
+    for key in keys:
+        by_length.setdefault(len(key.encode()), []).append(key.encode())
+    located: dict[str, np.ndarray] = {}
+    for length, group in by_length.items():
+        common = group[0]
+        for other in group[1:]:
+            while not other.startswith(common):
+                common = common[:-1]
+        head = (length + 1).to_bytes(4, "little") + common
+        found = _literal_positions(buf, head, lo, hi)
+        for encoded in group:
+            tail = np.frombuffer(encoded[len(common):] + b"\x00", dtype=np.uint8)
+            at = found[found + len(head) + tail.size <= buf.size]
+            match = np.all(buf[at[:, None] + len(head) + np.arange(tail.size)] == tail, axis=1)
+            located[encoded.decode()] = at[match]
+    for key in keys:
+        encoded = key.encode()
+        literal = (len(encoded) + 1).to_bytes(4, "little") + encoded + b"\x00"
+        pos = located[key]
+        column = np.full(n, np.nan)
+        out[key] = column
+        if pos.size == 0:
+            continue
+        msg = np.searchsorted(starts, pos, side="right") - 1
+        inside = msg >= 0
+        inside[inside] &= pos[inside] + len(literal) <= starts[msg[inside]] + lengths[msg[inside]]
+        pos, msg = pos[inside], msg[inside]
+        if pos.size == 0:
+            continue
+        if np.any(np.diff(msg) == 0):  # positions are sorted, so msg is non-decreasing
+            return None  # a key twice in one message
+        end = starts[msg] + lengths[msg]
+        after = pos + len(literal)
+        aligned = after + (-(after - starts[msg] - 4)) % 4
+        if np.any(aligned + 4 > end) or np.any(buf[np.minimum(after, aligned - 1)]
+                                              [aligned > after] != 0):
             return None
-        return numbers
-    view = raw.buffer.data
-    out = np.full(n, np.nan)
-    positions, lengths_l, values_l = [], [], []
-    for match in pattern.finditer(view):
-        positions.append(match.start())
-        lengths_l.append(match.group(1))
-        values_l.append(match.group(2))
-    if not positions:
-        return out
-    pos = np.array(positions, dtype=np.int64)
-    msg = np.searchsorted(raw.starts_sorted, pos, side="right") - 1
-    inside = msg >= 0
-    inside[inside] &= pos[inside] < (raw.starts_sorted[msg[inside]]
-                                     + raw.lengths_sorted[msg[inside]])
-    if not np.any(inside):
-        return out
-    owners = raw.order_by_start[msg[inside]]
-    if np.unique(owners).size != owners.size:
-        return None
-    keep = np.flatnonzero(inside).tolist()
-    numbers = _parse_values([lengths_l[i] for i in keep], [values_l[i] for i in keep])
-    if numbers is None:
-        return None
-    out[owners] = numbers
+        size = _u32_at(buf, aligned) - 1  # the value's length without its NUL
+        value_at = aligned + 4
+        if np.any(size < 0) or np.any(size > max_value) or np.any(value_at + size + 1 > end):
+            return None
+        if np.any(buf[value_at + size] != 0):
+            return None
+        width = max(1, int(size.max()))
+        cols = np.arange(width)
+        chars = buf[np.minimum(value_at[:, None] + cols, buf.size - 1)]
+        chars = np.where(cols < size[:, None], chars, 0).astype(np.uint8)
+        try:
+            numbers = np.ascontiguousarray(chars).view(f"S{width}")[:, 0].astype(np.float64)
+        except ValueError:
+            return None
+        column[order[msg]] = numbers
     return out
 
 
@@ -406,9 +437,9 @@ def _decode_diagnostics(raw: RawTopic, exact: bool,
     if n == 0:
         return {k: np.full(0, np.nan) for k in keys}
     if not exact:
-        scanned = {k: _diag_scan(raw, k) for k in keys}
-        if all(v is not None for v in scanned.values()):
-            return scanned  # type: ignore[return-value]
+        scanned = _diag_scan(raw, keys)
+        if scanned is not None:
+            return scanned
     out = {k: np.full(n, np.nan) for k in keys}
     ts = typestore()
     for i in range(n):

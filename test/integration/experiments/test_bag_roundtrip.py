@@ -138,7 +138,7 @@ def test_diagnostics_encoder_equals_rosbags(values):
 
 
 def _foreign_bag(path: Path, *, names=("yaw", "pitch"), every_step=True, diag_gap=None,
-                 origin_ns=0):
+                 origin_ns=0, odd_values=False):
     """A bag written with rosbags directly, the way another recorder might: joint order
     swapped, setpoint published every step in two layouts (or on change), no clock, no
     disturbance; optionally one diagnostics message without the requested voltages."""
@@ -179,6 +179,10 @@ def _foreign_bag(path: Path, *, names=("yaw", "pitch"), every_step=True, diag_ga
                    KV(key="requested_v_my", value=repr(float(2 * v[k, 1])))]
             if diag_gap == k:
                 kvs = [KV(key="note", value="no voltages this time")]
+            if odd_values and k == 3:
+                kvs.append(KV(key="requested_v_mp", value="1.0"))  # the key twice
+            if odd_values and k == 5:
+                kvs[1] = KV(key="requested_v_my", value="n/a")  # not a number
             w.write(c["/diagnostics"], ns, ts.serialize_cdr(DA(header=h, status=[DS(
                 level=0, name="x", message="", hardware_id="", values=kvs)]), DA.__msgtype__))
     return t, y, r, v
@@ -197,6 +201,18 @@ def test_reads_a_bag_made_elsewhere(tmp_path, every_step):
         expected = 2 * v
         expected[7] = np.nan
         assert np.array_equal(data.requested, expected, equal_nan=True)
+
+
+def test_odd_diagnostics_values_fall_back_to_rosbags(tmp_path):
+    """A key twice in one message or a value that is not a number: the bulk scan steps
+    aside and the per-message path decides (last value wins; not a number is NaN)."""
+    _, _, _, v = _foreign_bag(tmp_path / "bag", odd_values=True)
+    fast = read_run_bag(tmp_path / "bag")
+    exact = read_run_bag(tmp_path / "bag", exact=True)
+    assert np.array_equal(fast.requested, exact.requested, equal_nan=True)
+    assert fast.requested[3, 0] == 1.0
+    assert np.isnan(fast.requested[5, 1])
+    assert fast.requested[6, 1] == 2 * v[6, 1]
 
 
 def test_metrics_of_a_bag_made_elsewhere(tmp_path):
