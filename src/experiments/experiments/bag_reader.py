@@ -3,8 +3,8 @@
 Works on any bag with the contract's topics (one made by ``ros2 bag record`` on the node
 graph as well): it reads only the topics the analysis needs, straight from the MCAP
 chunks and message indexes (via the ``mcap`` library's summary), decodes the
-fixed-layout topics in bulk (:mod:`experiments.cdr`) and pulls the needed diagnostics
-values out with one pattern scan per key; wherever a bag does not fit those fast paths
+fixed-layout topics in bulk (:mod:`experiments.cdr`) and finds and decodes the needed
+diagnostics values with numpy; wherever a bag does not fit those fast paths
 (other storage, compression or indexing, layouts that change within a topic) it falls
 back to ``rosbags``' reader and deserialiser, message by message. ``exact=True`` forces
 that path.
