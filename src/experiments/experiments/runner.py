@@ -217,8 +217,8 @@ def run_controller(scenario: Scenario, spec: ControllerSpec,
     position = np.empty((n + 1, 2))
     velocity = np.empty((n + 1, 2))
     command = np.empty((n, 2))
-    requested = np.empty((n, 2))
-    solve = np.empty(n)
+    requested = np.full((n, 2), np.nan)
+    solve = np.full(n, np.nan)
     diagnostics: list[dict[str, Any]] = []
     full_state = spec.type == "lqr"
     step = controller.step
@@ -241,12 +241,16 @@ def run_controller(scenario: Scenario, spec: ControllerSpec,
         diagnostics.append(diag)
         diag_s += clock() - t_diag
         command[k] = v
-        requested[k] = (diag.get("requested_v_mp", math.nan), diag.get("requested_v_my", math.nan))
-        solve[k] = diag.get("solve_time_s", math.nan)
         plant.step(v, tau_rows[k])
     position[n] = plant.measure()
     velocity[n] = plant.state[2:]
     wall = clock() - start - diag_s
+    t_diag = clock()
+    nan = math.nan
+    requested[:] = [(d.get("requested_v_mp", nan), d.get("requested_v_my", nan))
+                    for d in diagnostics]
+    solve[:] = [d.get("solve_time_s", nan) for d in diagnostics]
+    diag_s += clock() - t_diag
     stamps = np.arange(n + 1, dtype=np.int64) * round(scenario.Ts * 1e9)
     name = run_name(scenario, spec)
     data = RunData(stamps_ns=stamps, position=position, velocity=velocity, setpoint=r,
