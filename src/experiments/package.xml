@@ -18,6 +18,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <!-- rosbags, mcap, mcap-ros2-support: no rosdep keys; installed with pip. -->
   <test_depend>python3-pytest</test_depend>
 

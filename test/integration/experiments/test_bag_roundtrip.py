@@ -263,3 +263,26 @@ def test_a_bag_is_never_overwritten_and_a_failed_write_leaves_nothing(smoke_out,
     bad = [{"x": object()}] * (data.command.shape[0] - 1) + [{"y": 1}]
     write_run_bag(target, data, bad)  # any value is written as its text
     assert read_run_bag(target).command.shape == data.command.shape
+
+
+def test_bag_setpoints_are_the_players_messages(smoke_out):
+    """The bags record what a scenario node publishes (experiments.player)."""
+    from rosbags.rosbag2 import Reader
+
+    from experiments.player import ScenarioPlayer
+    from experiments.reproduce import resolve_scenario
+
+    player = ScenarioPlayer(resolve_scenario("smoke"))
+    expected = {"/setpoint": [], "/disturbance": []}
+    for k in range(player.n_steps + 1):
+        for topic, values in player.messages_at(k):
+            expected["/" + topic].append((k * 10_000_000, values))
+    ts = typestore()
+    got = {"/setpoint": [], "/disturbance": []}
+    with Reader(_bag(smoke_out)) as reader:
+        conns = [c for c in reader.connections if c.topic in got]
+        for conn, ns, raw in reader.messages(connections=conns):
+            msg = ts.deserialize_cdr(raw, conn.msgtype)
+            values = msg.position if conn.topic == "/setpoint" else msg.data
+            got[conn.topic].append((ns, tuple(float(v) for v in values)))
+    assert got == expected
