@@ -4,6 +4,7 @@ reproduction (``heli-experiments``; ``docs/experiments.md``).
 Modules, from input to output:
 
 - :mod:`~experiments.scenario`: scenario files, their validator and held signals;
+- :mod:`~experiments.player`: what a scenario node publishes, and its parameters;
 - :mod:`~experiments.runner`: deterministic closed-loop runs of the cores, in process;
 - :mod:`~experiments.contract`: the graph contract's topics and types as bags hold them;
 - :mod:`~experiments.bag` (:mod:`~experiments.bag_writer`, :mod:`~experiments.bag_reader`,
