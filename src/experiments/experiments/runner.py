@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -153,9 +154,23 @@ def build_controller(spec: ControllerSpec, scenario: Scenario) -> tuple[Any, dic
     index = scenario.controllers.index(spec) if spec in scenario.controllers else 0
     field = f"controllers[{index}].params"
     params = dict(spec.params)
+
+    def refuse(reason: str, key: str | None = None, error: str = "") -> ScenarioError:
+        """A refusal naming the parameter (and its line) when the error names one."""
+        path: tuple[str | int, ...] = ("controllers", index, "params")
+        if key is None:  # a configuration's message starts with the field's name ...
+            names = sorted((k for k in params if re.match(rf"{re.escape(k)}\b", error)),
+                           key=len, reverse=True)
+            quoted = re.search(r"keyword argument '(\w+)'", error)  # ... or quotes it
+            key = names[0] if names else (quoted.group(1) if quoted else None)
+        if key is not None:
+            path = (*path, key)
+        return ScenarioError(scenario.source, field + (f".{key}" if key else ""), reason,
+                             scenario.line_of(*path))
+
     if "Ts" in params and params["Ts"] != scenario.Ts:
-        raise ScenarioError(scenario.source, f"{field}.Ts",
-                            f"{params['Ts']!r} s differs from the scenario's Ts={scenario.Ts!r} s")
+        raise refuse(f"{params['Ts']!r} s differs from the scenario's Ts={scenario.Ts!r} s",
+                     "Ts")
     params["Ts"] = scenario.Ts
     try:
         if spec.type == "epsac":
@@ -172,9 +187,9 @@ def build_controller(spec: ControllerSpec, scenario: Scenario) -> tuple[Any, dic
             raise ScenarioError(scenario.source, f"controllers[{index}].type",
                                 f"unknown controller type {spec.type!r}")
     except TypeError as err:  # an unknown keyword argument
-        raise ScenarioError(scenario.source, field, f"{spec.name}: {err}") from None
+        raise refuse(f"{spec.name}: {err}", error=str(err)) from None
     except ValueError as err:
-        raise ScenarioError(scenario.source, field, f"{spec.name}: {err}") from None
+        raise refuse(f"{spec.name}: {err}", error=str(err)) from None
     return controller, plain(config.as_dict())
 
 

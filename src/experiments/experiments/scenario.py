@@ -171,6 +171,18 @@ class Scenario:
     table2_window: str | None = None
     zoom_window: str | None = None
     source: str = "<string>"
+    #: Line of each field in the source file (for errors found after validation, such as
+    #: a controller parameter refused by its configuration); not part of the scenario.
+    lines: Mapping[tuple[str | int, ...], int] = field(default_factory=dict, compare=False,
+                                                       repr=False)
+
+    def line_of(self, *path: str | int) -> int | None:
+        """The source line of the field at ``path`` (or of its nearest parent), if known."""
+        for cut in range(len(path), -1, -1):
+            line = self.lines.get(tuple(path[:cut]))
+            if line is not None:
+                return line
+        return None
 
     @property
     def n_steps(self) -> int:
@@ -378,7 +390,7 @@ class _Validator:
             initial_state=(x0[0], x0[1], x0[2], x0[3]), initial_setpoint=(r0[0], r0[1]),
             events=events, controllers=controllers, windows=windows,
             table2_window=refs["table2_window"], zoom_window=refs["zoom_window"],
-            source=self.source,
+            source=self.source, lines=dict(self.lines),
         )
 
     def plant(self, value: object, path: _Path) -> PlantSpec:

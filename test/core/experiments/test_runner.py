@@ -103,12 +103,23 @@ def test_refused_controller_parameter_names_the_field(smoke):
     sc = dataclasses.replace(smoke, controllers=(bad,))
     with pytest.raises(ScenarioError) as info:
         build_controller(bad, sc)
-    assert info.value.field == "controllers[0].params"
-    assert "strategy" in str(info.value)
+    assert info.value.field == "controllers[0].params.strategy"
+    assert "greedy" in str(info.value)
     unknown = ControllerSpec(name="y", type="lqr", params={"horizon": 3})
     sc = dataclasses.replace(smoke, controllers=(unknown,))
     with pytest.raises(ScenarioError, match="horizon"):
         build_controller(unknown, sc)
+
+
+def test_refused_controller_parameter_has_its_line(write_scenario, minimal_text):
+    text = minimal_text.replace("params: {strategy: solidary}",
+                                "params: {strategy: solidary, N2: 0}")
+    sc = load_scenario(write_scenario(text))
+    with pytest.raises(ScenarioError) as info:
+        build_controller(sc.controllers[0], sc)
+    assert info.value.field == "controllers[0].params.N2"
+    assert info.value.line == 10
+    assert f"{sc.source}:10: controllers[0].params.N2: a: N2" in str(info.value)
 
 
 def test_controller_ts_must_match_the_scenario(smoke):

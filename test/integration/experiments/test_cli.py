@@ -136,7 +136,7 @@ def test_a_refused_controller_parameter_stops_everything_before_running(tmp_path
     path.write_text(text)
     assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 1
     err = capsys.readouterr().err
-    assert err.startswith(f"heli-experiments: error: {path}: controllers[2].params:")
-    assert "N2" in err
+    line = next(i for i, t in enumerate(text.splitlines(), 1) if "N2: 0" in t)
+    assert err.startswith(f"heli-experiments: error: {path}:{line}: controllers[2].params.N2:")
     assert "[1/3]" not in err  # nothing ran
     assert not (tmp_path / "o").exists()
