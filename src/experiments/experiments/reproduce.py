@@ -296,17 +296,17 @@ def write_outputs(out: Path, doc: dict[str, Any], data: dict[str, Any], *, comma
 
 
 def _swap_into(tmp: Path, out: Path) -> None:
-    """Move the pipeline outputs from ``tmp`` into ``out`` (replacing those there)."""
+    """Move the pipeline outputs from ``tmp`` into ``out``, replacing every previous
+    pipeline output there (:data:`OUTPUTS`); other files are left alone."""
     out.mkdir(parents=True, exist_ok=True)
-    for name in OUTPUTS:
+    for name in OUTPUTS:  # an output this pipeline did not make (no figures) goes too
         src, dst = tmp / name, out / name
-        if not src.exists():
-            continue
         if dst.is_dir() and not dst.is_symlink():
             shutil.rmtree(dst)
-        elif dst.exists():
+        elif dst.exists() or dst.is_symlink():
             dst.unlink()
-        os.replace(src, dst)
+        if src.exists():
+            os.replace(src, dst)
     shutil.rmtree(tmp, ignore_errors=True)
 
 

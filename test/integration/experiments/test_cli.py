@@ -140,3 +140,25 @@ def test_a_refused_controller_parameter_stops_everything_before_running(tmp_path
     assert err.startswith(f"heli-experiments: error: {path}:{line}: controllers[2].params.N2:")
     assert "[1/3]" not in err  # nothing ran
     assert not (tmp_path / "o").exists()
+
+
+def test_a_failed_pipeline_leaves_previous_results(smoke_out, tmp_path, capsys):
+    import shutil
+
+    out = tmp_path / "out"
+    shutil.copytree(smoke_out, out)
+    (out / "notes.txt").write_text("mine")
+    before = (out / "metrics.json").read_bytes()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text((smoke_out / "bags" / "smoke__lqr" / "run.yaml").read_text()
+                   .replace("format: heli-experiments/run/1", "format: 2\nunexpected: 1"))
+    assert main(["run", str(bad), "--out", str(out)]) == 1
+    assert "unknown key" in capsys.readouterr().err
+    assert (out / "metrics.json").read_bytes() == before
+    assert (out / "notes.txt").read_text() == "mine"
+    # A successful run replaces the pipeline's outputs and leaves other files alone.
+    assert main(["run", "smoke", "--controller", "lqr", "--out", str(out), "--no-figures"]) == 0
+    assert [p.name for p in (out / "bags").iterdir()] == ["smoke__lqr"]
+    assert not (out / "figures").exists()  # no stale figures beside the new report
+    assert (out / "notes.txt").read_text() == "mine"
+    assert not list(tmp_path.glob(".out.partial-*"))
