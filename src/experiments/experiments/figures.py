@@ -175,20 +175,16 @@ def _draw_one(index: int) -> Path:
 
 
 def draw_figures(tasks: Sequence[FigureTask], *, jobs: int = 1) -> list[Path]:
-    """Draw ``tasks`` (in forked worker processes when ``jobs > 1``); their paths, in order."""
-    import multiprocessing
+    """Draw ``tasks`` (in forked workers when ``jobs > 1``, see
+    :func:`~experiments.parallel.fork_map`); their paths, in order."""
+    from experiments.parallel import fork_map
 
-    if not tasks:
-        return []
     for task in tasks:
         task.path.parent.mkdir(parents=True, exist_ok=True)
     _pyplot()  # imported once, before any fork
-    if jobs <= 1 or len(tasks) == 1 or "fork" not in multiprocessing.get_all_start_methods():
-        return [task.draw() for task in tasks]
     _TASKS[:] = tasks
     try:
-        with multiprocessing.get_context("fork").Pool(min(jobs, len(tasks))) as pool:
-            return pool.map(_draw_one, range(len(tasks)))
+        return list(fork_map(_draw_one, len(tasks), jobs))
     finally:
         _TASKS.clear()
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import multiprocessing
 import os
 import shutil
 import sys
@@ -25,6 +24,7 @@ from typing import Any
 import yaml
 
 from experiments.analysis import analyse_bag, metrics_document
+from experiments.parallel import default_jobs, fork_map
 from experiments.recording import record_run
 from experiments.runner import prepare_run, run_controller, run_name
 from experiments.scenario import (
@@ -159,11 +159,6 @@ class Timings:
 _WORK: list[tuple[Scenario, Any, Any, Path]] = []
 
 
-def default_jobs() -> int:
-    """Parallel runs by default: the machine's cores, at most 2 (each run is one core)."""
-    return max(1, min(2, os.cpu_count() or 1))
-
-
 def _run_one(index: int) -> tuple[Path, RunTiming]:
     """Run and record ``_WORK[index]`` (in the pipeline's process or a forked worker)."""
     sc, spec, ready, bags_dir = _WORK[index]
@@ -181,9 +176,10 @@ def run_scenarios(scenarios: Sequence[Scenario], bags_dir: Path, *,
     """Run every controller of every scenario and record each run in ``bags_dir``.
 
     Every plant and controller is built first, so a refused parameter stops everything
-    before the first run. With ``jobs > 1`` (default :func:`default_jobs`) runs go to
-    forked worker processes; each run is deterministic on its own, so the bags do not
-    depend on ``jobs``.
+    before the first run. With ``jobs > 1`` (default
+    :func:`~experiments.parallel.default_jobs`) runs go to forked worker processes where
+    that is safe (:func:`~experiments.parallel.fork_map`); each run is deterministic on
+    its own, so the bags do not depend on ``jobs``.
     """
     plan = [(sc, c) for sc in scenarios for c in sc.controllers
             if controllers is None or c.name in controllers]
@@ -205,27 +201,15 @@ def run_scenarios(scenarios: Sequence[Scenario], bags_dir: Path, *,
                 for (sc, spec), ready in zip(plan, prepared, strict=True)]
     paths, timings = [], []
     try:
-        parallel = (jobs > 1 and len(plan) > 1
-                    and "fork" in multiprocessing.get_all_start_methods())
-        if parallel:
-            pool = multiprocessing.get_context("fork").Pool(min(jobs, len(plan)))
-            results = pool.imap(_run_one, range(len(plan)))
-        else:
-            pool = None
-            results = map(_run_one, range(len(plan)))
-        try:
-            for i, ((sc, spec), (path, timing)) in enumerate(zip(plan, results, strict=True), 1):
-                paths.append(path)
-                timings.append(timing)
-                if progress is not None:
-                    progress(f"[{i}/{len(plan)}] {sc.name} / {spec.name} ... {sc.duration:g} s"
-                             f" simulated in {timing.stepping_s:.2f} s"
-                             f" ({timing.realtime_factor:.0f}x real time), diagnostics"
-                             f" {timing.diagnostics_s:.2f} s, bag {timing.bag_s:.2f} s")
-        finally:
-            if pool is not None:
-                pool.terminate()
-                pool.join()
+        results = fork_map(_run_one, len(plan), jobs)
+        for i, ((sc, spec), (path, timing)) in enumerate(zip(plan, results, strict=True), 1):
+            paths.append(path)
+            timings.append(timing)
+            if progress is not None:
+                progress(f"[{i}/{len(plan)}] {sc.name} / {spec.name} ... {sc.duration:g} s"
+                         f" simulated in {timing.stepping_s:.2f} s"
+                         f" ({timing.realtime_factor:.0f}x real time), diagnostics"
+                         f" {timing.diagnostics_s:.2f} s, bag {timing.bag_s:.2f} s")
     finally:
         _WORK.clear()
     return paths, timings
