@@ -113,14 +113,24 @@ def _table2_section(rows: Sequence[Mapping[str, Any]], paper_rows: Sequence[Mapp
     lines.append("Ratios clipping / constrained (the paper's claim is that constraining beats"
                  " clipping; how close are the ratios):")
     lines.append("")
-    lines.append("| index | clipping / selfish (ours) | (paper) | clipping / solidary (ours) |"
-                 " (paper) |")
-    lines.append("|---|---:|---:|---:|---:|")
+    lines.append("| index | clipping / selfish (ours) | (paper) | difference |"
+                 " clipping / solidary (ours) | (paper) | difference |")
+    lines.append("|---|---:|---:|---:|---:|---:|---:|")
     clip, self_, sol = "solidary-clipping", "selfish-constrained", "solidary-constrained"
+    gaps = []
     for idx in INDICES:
         r_s, p_s = ours[clip][idx] / ours[self_][idx], paper[clip][idx] / paper[self_][idx]
         r_o, p_o = ours[clip][idx] / ours[sol][idx], paper[clip][idx] / paper[sol][idx]
-        lines.append(f"| {idx} | {r_s:.3f} | {p_s:.3f} | {r_o:.3f} | {p_o:.3f} |")
+        gaps += [r_s - p_s, r_o - p_o]
+        lines.append(f"| {idx} | {r_s:.3f} | {p_s:.3f} | {r_s - p_s:+.3f} | {r_o:.3f} |"
+                     f" {p_o:.3f} | {r_o - p_o:+.3f} |")
+    lines.append("")
+    worst = max(gaps, key=abs)
+    paper_ratios = [paper[clip][i] / paper[c][i] for i in INDICES for c in (self_, sol)]
+    lines.append(f"Every ratio is within {abs(worst):.3f} of the paper's (mean absolute"
+                 f" difference {sum(abs(g) for g in gaps) / len(gaps):.3f}); the paper's"
+                 f" own ratios lie between {min(paper_ratios):.3f} and"
+                 f" {max(paper_ratios):.3f}.")
     lines.append("")
     lines.append("Orderings, smallest first:")
     lines.append("")

@@ -64,7 +64,8 @@ def test_report_compares_orderings_and_ratios(doc):
     assert "**All three orderings equal the paper's.**" in text
     # clipping/selfish ISE = (0.1² + 0.5²) / 0.5² = 1.040 (paper 1.052); clipping/solidary
     # ISE = 0.26 / (0.2² + 0.38²) = 1.410 (paper 1.085).
-    assert "| ISE | 1.040 | 1.052 | 1.410 | 1.085 |" in text
+    assert "| ISE | 1.040 | 1.052 | -0.012 | 1.410 | 1.085 | +0.325 |" in text
+    assert "Every ratio is within " in text
     assert "[figures/a.png](figures/a.png)" in text
     assert "4.9713" in text  # the paper's value beside ours
 
