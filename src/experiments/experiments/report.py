@@ -94,9 +94,15 @@ def _table2_section(rows: Sequence[Mapping[str, Any]], paper_rows: Sequence[Mapp
     ours = {r["controller"]: r for r in rows}
     paper = {r["controller"]: r for r in paper_rows}
     lines = [heading, ""]
+    if not ours:
+        lines.append("No run of a Table II controller with a Table II window"
+                     " (`table2_window`): no comparison.")
+        lines.append("")
+        return lines, False
     if set(ours) != set(paper):
-        lines.append(f"Only {', '.join(ours) or 'no'} Table II controllers were run: no"
-                     " comparison.")
+        lines.append(f"Only {', '.join(ours)} of the three Table II controllers were run:"
+                     " no comparison.")
+        lines.append("")
         return lines, False
     w = rows[0]["window"]
     lines.append(f"Window [{w[0]:g}, {w[1]:g}) s; **paper convention** (sums over samples,"
@@ -271,7 +277,11 @@ def render_report(doc: Mapping[str, Any], *, figures: Sequence[str] = (),
     ``figures`` are paths relative to the report's directory.
     """
     runs = doc["runs"]
-    lines = ["# Reproduction of the paper's experiments", ""]
+    scenarios = list(dict.fromkeys(r["scenario"] for r in runs.values()))
+    paper_runs = {"exp1_lqr_vs_clipping", "exp2_constrained"}
+    title = ("Reproduction of the paper's experiments" if paper_runs <= set(scenarios)
+             else "Results of " + ", ".join(f"`{s}`" for s in scenarios))
+    lines = [f"# {title}", ""]
     lines.append(f"Made by `{command}`. Every number below is read from `metrics.json`"
                  " beside this file, which `heli-experiments metrics` computes from the"
                  " bags in `bags/` alone (each bag directory also holds the `run.yaml` that"

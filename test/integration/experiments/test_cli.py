@@ -30,7 +30,7 @@ def test_run_writes_bags_metrics_report_figures(smoke_out):
     assert [r["controller"] for r in doc["table2"]] == ["solidary-clipping",
                                                         "selfish-constrained"]
     report = (smoke_out / "report.md").read_text()
-    assert "Only solidary-clipping, selfish-constrained Table II controllers" in report
+    assert "Only solidary-clipping, selfish-constrained of the three Table II" in report
     pngs = sorted(p.name for p in (smoke_out / "figures").glob("*.png"))
     assert pngs == ["smoke_control.png", "smoke_outputs.png", "smoke_zoom_control.png",
                     "smoke_zoom_outputs.png"]
