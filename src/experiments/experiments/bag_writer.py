@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import shutil
 from collections.abc import Mapping, Sequence
+from operator import itemgetter
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,7 @@ import numpy as np
 from experiments.bag_common import BAG_VERSION, BagError, typestore
 from experiments.cdr import (
     encode_diagnostic_array,
+    encode_diagnostic_arrays,
     encode_fixed,
     layout_clock,
     layout_float64_multiarray,
@@ -176,10 +178,8 @@ def _payloads_fast(run: RunData, diagnostics: Sequence[Mapping[str, Any]],
     keys, texts = columns
     levels = [_diag_level(d) for d in diagnostics]
     messages = [str(d.get("solver_status", "")) for d in diagnostics]
-    out["/diagnostics"] = [
-        encode_diagnostic_array(ns, levels[j], node, messages[j], "heli",
-                                list(zip(keys, row, strict=True)), _cache=cache)
-        for j, (ns, row) in enumerate(zip(stamps, zip(*texts, strict=True), strict=True))]
+    out["/diagnostics"] = encode_diagnostic_arrays(stamps, levels, node, messages, "heli",
+                                                   keys, texts)
     return out
 
 
@@ -191,16 +191,19 @@ def _diag_columns(diagnostics: Sequence[Mapping[str, Any]]
     if not diagnostics:
         return None
     keys = list(diagnostics[0])
-    if any(list(d) != keys for d in diagnostics):
+    if not keys or any(list(d) != keys for d in diagnostics):  # same keys, same order
         return None
+    getter = itemgetter(*keys)
+    rows = [getter(d) for d in diagnostics]
+    if len(keys) == 1:
+        rows = [(value,) for value in rows]
     texts = []
-    for key in keys:
-        column = [d[key] for d in diagnostics]
-        kinds = {type(v) for v in column}
+    for column in zip(*rows, strict=True):
+        kinds = set(map(type, column))
         if kinds == {float}:
             texts.append(list(map(repr, column)))
         elif kinds == {str}:
-            texts.append(column)
+            texts.append(list(column))
         elif kinds == {int}:
             texts.append(list(map(str, column)))
         else:

@@ -21,6 +21,7 @@ result against ``rosbags``' deserialiser.
 from __future__ import annotations
 
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,6 +30,7 @@ __all__ = [
     "FixedLayout",
     "decode_fixed",
     "encode_diagnostic_array",
+    "encode_diagnostic_arrays",
     "encode_fixed",
     "layout_clock",
     "layout_float64_multiarray",
@@ -259,3 +261,93 @@ def encode_diagnostic_array(stamp_ns: int, level: int, name: str, message: str,
         parts.append(_PADS[pad] + _U32.pack(len(raw) + 1) + raw + b"\x00")
         pos += pad + len(raw) + 5
     return b"".join(parts)
+
+
+def encode_diagnostic_arrays(stamps_ns: Sequence[int], levels: Sequence[int], name: str,
+                             messages: Sequence[str], hardware_id: str, keys: Sequence[str],
+                             columns: Sequence[Sequence[str]],
+                             frame_id: str = "") -> list[bytes]:
+    """Many :func:`encode_diagnostic_array` messages at once, with numpy.
+
+    Every message has the same ``keys``; ``columns[j][i]`` is key ``j``'s value in message
+    ``i``. The positions of every field follow from the string lengths (each string is
+    4-aligned relative to the payload after the encapsulation header), computed key by
+    key for all messages together; the bytes are then scattered into one buffer. Same
+    bytes as :func:`encode_diagnostic_array`, an order of magnitude faster.
+    """
+    m = len(stamps_ns)
+    if m == 0:
+        return []
+    if len(columns) != len(keys) or any(len(c) != m for c in columns):
+        raise ValueError("columns: expected one column of len(stamps_ns) values per key")
+
+    def pad(pos: np.ndarray) -> np.ndarray:
+        return (-pos) & 3
+
+    def encoded(texts: Sequence[str]) -> tuple[list[bytes], np.ndarray]:
+        raw = [t.encode("utf-8") for t in texts]
+        return raw, np.fromiter((len(r) for r in raw), dtype=np.int64, count=len(raw))
+
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+    fixed_head = _cdr_string(frame_id)  # at 12, so 4-aligned
+    pos = np.full(m, 12 + len(fixed_head), dtype=np.int64)
+    pos = pos + pad(pos)
+    at_count = pos.copy()
+    pos = pos + 5  # uint32 status count, uint8 level
+    # name, message, hardware_id
+    strings: list[tuple[np.ndarray, list[bytes], np.ndarray]] = []
+    for texts in ([name] * m, list(messages), [hardware_id] * m):
+        raw, lens = encoded(texts)
+        pos = pos + pad(pos)
+        strings.append((pos.copy(), raw, lens))
+        pos = pos + 4 + lens + 1
+    pos = pos + pad(pos)
+    at_values = pos.copy()
+    pos = pos + 4
+    key_at, val_at, val_raw, val_lens = [], [], [], []
+    for key, column in zip(keys, columns, strict=True):
+        enc = _cdr_string(key)
+        pos = pos + pad(pos)
+        key_at.append((pos.copy(), enc))
+        pos = pos + len(enc)
+        raw, lens = encoded(column)
+        pos = pos + pad(pos)
+        val_at.append(pos.copy())
+        val_raw.append(raw)
+        val_lens.append(lens)
+        pos = pos + 4 + lens + 1
+    sizes = pos
+    base = np.concatenate(([0], np.cumsum(sizes)[:-1]))
+    buf = np.zeros(int(sizes.sum()), dtype=np.uint8)
+
+    def put_fixed(where: np.ndarray, data: bytes) -> None:
+        row = np.frombuffer(data, dtype=np.uint8)
+        buf[(base + where)[:, None] + np.arange(row.size)] = row
+
+    def put_u32(where: np.ndarray, values: np.ndarray) -> None:
+        raw4 = values.astype("<u4").view(np.uint8).reshape(-1, 4)
+        buf[(base + where)[:, None] + np.arange(4)] = raw4
+
+    def put_strings(where: np.ndarray, raw: list[bytes], lens: np.ndarray) -> None:
+        put_u32(where, lens + 1)
+        total = int(lens.sum())
+        if total:
+            starts = base + where + 4
+            ends = np.cumsum(lens)
+            idx = np.repeat(starts - (ends - lens), lens) + np.arange(total)
+            buf[idx] = np.frombuffer(b"".join(raw), dtype=np.uint8)
+
+    put_fixed(np.zeros(m, dtype=np.int64), b"\x00\x01\x00\x00")
+    put_u32(np.full(m, 4, dtype=np.int64), stamps // 1_000_000_000)
+    put_u32(np.full(m, 8, dtype=np.int64), stamps % 1_000_000_000)
+    put_fixed(np.full(m, 12, dtype=np.int64), fixed_head)
+    put_u32(at_count, np.ones(m, dtype=np.int64))
+    buf[base + at_count + 4] = np.asarray(levels, dtype=np.uint8)
+    for where, raw, lens in strings:
+        put_strings(where, raw, lens)
+    put_u32(at_values, np.full(m, len(keys), dtype=np.int64))
+    for (where, enc), v_at, raw, lens in zip(key_at, val_at, val_raw, val_lens, strict=True):
+        put_fixed(where, enc)
+        put_strings(v_at, raw, lens)
+    view = buf.data
+    return [view[b:b + n].tobytes() for b, n in zip(base.tolist(), sizes.tolist(), strict=True)]
