@@ -7,7 +7,8 @@ Prints (targets of issue 4 on the project's 2-core machine in brackets):
 1. the wall time of the whole reproduction (``heli-experiments reproduce``: 8 runs,
    bags, metrics, figures, report) in process and through the console script, with
    where the time goes [<= 10 s];
-2. the real-time factor of each run's closed-loop stepping (plant + controller) [>= 100x];
+2. the real-time factor of each run's closed-loop stepping (plant + controller + the
+   runner's recording; best of 3), and of the bare plant + controller loop [>= 100x];
 3. bag writing per step: the fast encoders against ``rosbags``' serialiser (same bytes);
 4. metrics over a 1-hour, 100 Hz bag (360 000 steps, ~1.8 M messages) [<= 5 s], and the
    bulk reader against ``rosbags``' reader and deserialiser on a 1-minute bag.
@@ -34,30 +35,35 @@ def bench_reproduction(tmp: Path) -> None:
     from experiments.reproduce import reproduce
 
     print("== 1-2. the paper reproduction (in process)")
+    # Warm-up (imports, type store, matplotlib), not timed.
+    reproduce(tmp / "warm_up", progress=None, jobs=1, extra_table_i=False)
     for jobs in (2, 1):
         start = time.perf_counter()
         _, t = reproduce(tmp / f"reproduction_{jobs}", progress=None, jobs=jobs)
         wall = time.perf_counter() - start
         print(f"whole reproduction with --jobs {jobs}: {wall:.2f} s  [target <= 10 s]")
-    # The per-run figures below are those of the serial (--jobs 1) run: no contention.
     stepping = sum(r.stepping_s for r in t.runs)
     bags = sum(r.bag_s for r in t.runs)
-    print(f"  stepping {stepping:.2f} s, bags {bags:.2f} s, metrics from bags {t.metrics_s:.2f} s,"
-          f" figures {t.figures_s:.2f} s, report {t.report_s:.3f} s,"
+    print(f"  (--jobs 1) stepping {stepping:.2f} s, bags {bags:.2f} s, metrics from bags"
+          f" {t.metrics_s:.2f} s, figures {t.figures_s:.2f} s, report {t.report_s:.3f} s,"
           f" other {wall - stepping - bags - t.metrics_s - t.figures_s - t.report_s:.2f} s")
+    print("== 2. closed-loop stepping per run (best of 3, serial, apart from the pipeline)")
     print("  run                                             sim (s)  stepping (s)  real-time x"
-          "  diagnostics (s)  bag (s)")
+          "  diagnostics (s)  bare loop x")
+    worst = None
     for r in t.runs:
-        print(f"  {r.run:<46} {r.simulated_s:7.1f}  {r.stepping_s:12.3f}"
-              f"  {r.realtime_factor:11.0f}  {r.diagnostics_s:15.3f}  {r.bag_s:7.3f}")
-    print("  (stepping = plant + controller + signal recording; diagnostics = collecting the"
-          " controller's diagnostics dict each step, timed apart)")
-    worst = min(t.runs, key=lambda r: r.realtime_factor)
-    print(f"  slowest stepping: {worst.run} at {worst.realtime_factor:.0f}x real time"
-          "  [target >= 100x]")
-    bench_bare_loop(worst.run)
+        best, diag, bare = _best_of_3(r.run)
+        rtf = r.simulated_s / best
+        print(f"  {r.run:<46} {r.simulated_s:7.1f}  {best:12.3f}  {rtf:11.0f}"
+              f"  {diag:15.3f}  {r.simulated_s / bare:11.0f}")
+        if worst is None or rtf < worst[1]:
+            worst = (r.run, rtf)
+    print("  (stepping = plant + controller + the runner's recording; diagnostics = collecting"
+          " the controller's diagnostics dict each step, timed apart; bare loop = nothing but"
+          " plant.step and controller.step)")
+    print(f"  slowest stepping: {worst[0]} at {worst[1]:.0f}x real time  [target >= 100x]")
     cli = ROOT / ".venv" / "bin" / "heli-experiments"
-    if cli.exists():
+    if cli.exists():  # cold: a new interpreter, its imports, default --jobs
         start = time.perf_counter()
         subprocess.run([str(cli), "reproduce", "--out", str(tmp / "cli")], check=True,
                        capture_output=True)
@@ -65,8 +71,9 @@ def bench_reproduction(tmp: Path) -> None:
               f" imports): {time.perf_counter() - start:.2f} s")
 
 
-def bench_bare_loop(run: str) -> None:
-    """The slowest run's loop with nothing but ``plant.step`` and ``controller.step``."""
+def _best_of_3(run: str) -> tuple[float, float, float]:
+    """Best-of-3 stepping and diagnostics time of one run through the runner, and of the
+    bare loop (``plant.step`` and ``controller.step`` only), s."""
     from experiments.reproduce import resolve_scenario, table_i_variant
     from experiments.runner import build_controller, build_plant, run_controller
     from experiments.scenario import scenario_signals
@@ -79,19 +86,23 @@ def bench_bare_loop(run: str) -> None:
     spec = sc.controller(ctrl_name)
     _, r, tau = scenario_signals(sc)
     r_rows, tau_rows = [tuple(x) for x in r.tolist()], [tuple(x) for x in tau.tolist()]
-    best_bare = best_runner = np.inf
+    best = diag = bare = np.inf
     for _ in range(3):
+        result = run_controller(sc, spec)
+        if result.wall_s < best:
+            best, diag = result.wall_s, result.diagnostics_s
         plant, _ = build_plant(sc)
         ctrl, _ = build_controller(spec, sc)
         start = time.perf_counter()
-        for k in range(sc.n_steps):
-            plant.step(ctrl.step(plant.measure(), r_rows[k]), tau_rows[k])
-        best_bare = min(best_bare, time.perf_counter() - start)
-        best_runner = min(best_runner, run_controller(sc, spec).wall_s)
-    n = sc.n_steps
-    print(f"  {run}: bare loop (plant.step + controller.step) {best_bare / n * 1e6:.0f} us/step"
-          f" ({sc.duration / best_bare:.0f}x real time); runner {best_runner / n * 1e6:.0f}"
-          f" us/step ({sc.duration / best_runner:.0f}x); best of 3")
+        if spec.type == "lqr":
+            for k in range(sc.n_steps):
+                x = plant.state
+                plant.step(ctrl.step(x, r_rows[k]), tau_rows[k])
+        else:
+            for k in range(sc.n_steps):
+                plant.step(ctrl.step(plant.measure(), r_rows[k]), tau_rows[k])
+        bare = min(bare, time.perf_counter() - start)
+    return best, diag, bare
 
 
 def _tiled_run(copies: int):
