@@ -28,11 +28,11 @@ class Attachment:
     source_gid: bytes
 
 
-def encode(sequence_number: int, source_timestamp: int, gid: bytes) -> bytes:
+def encode(sequence_number: int, source_timestamp: int, gid: bytes) -> bytes:  # hot path
     """The 33 attachment bytes for (sequence number, timestamp in ns, 16-byte GID)."""
     if len(gid) != GID_SIZE:
         raise ValueError(f"GID must be {GID_SIZE} bytes, got {len(gid)}")
-    return _HEAD.pack(sequence_number, source_timestamp, GID_SIZE) + bytes(gid)
+    return _HEAD.pack(sequence_number, source_timestamp, GID_SIZE) + gid
 
 
 def decode(data: bytes) -> Attachment:

@@ -184,9 +184,13 @@ class Clock:
         return self._clock_type
 
     def now(self) -> Time:
+        return Time(nanoseconds=self._now_ns(), clock_type=self._clock_type)
+
+    def _now_ns(self) -> int:
+        """The current time in integer nanoseconds (no Time object: timers poll this)."""
         if self._clock_type == ClockType.STEADY_TIME:
-            return Time(nanoseconds=_time.monotonic_ns(), clock_type=self._clock_type)
-        return Time(nanoseconds=_time.time_ns(), clock_type=self._clock_type)
+            return _time.monotonic_ns()
+        return _time.time_ns()
 
     def sleep_for(self, rel_time: Duration) -> bool:
         return self.sleep_until(self.now() + rel_time)
@@ -226,10 +230,8 @@ class ROSClock(Clock):
         self._override_ns = time.nanoseconds
         self._notify()
 
-    def now(self) -> Time:
-        if self._ros_time_is_active:
-            return Time(nanoseconds=self._override_ns, clock_type=ClockType.ROS_TIME)
-        return Time(nanoseconds=_time.time_ns(), clock_type=ClockType.ROS_TIME)
+    def _now_ns(self) -> int:
+        return self._override_ns if self._ros_time_is_active else _time.time_ns()
 
     def _add_change_callback(self, callback: Callable[[], None]) -> None:
         self._jump_callbacks.append(callback)

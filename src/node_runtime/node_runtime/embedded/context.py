@@ -109,7 +109,7 @@ class Context:
             self.zid = str(self._session.zid())
             self._graph_sub = self._session.liveliness().declare_subscriber(
                 subscription_keyexpr(self.domain_id),
-                zenoh.handlers.Callback(self.graph.on_sample, indirect=False),
+                zenoh.handlers.Callback(self.graph.on_sample, indirect=True),
                 history=True)
             self._ok = True
             self._shutdown_reason = None

@@ -6,8 +6,9 @@
   publisher detection (plus sporadic heartbeat miss detection when RELIABLE), as
   rmw_zenoh Jazzy >= 0.2.2 does. Congestion control DROP, BLOCK for RELIABLE+KEEP_ALL.
 * Subscription: a Zenoh subscriber (AdvancedSubscriber with history, late-publisher
-  detection and, when RELIABLE, heartbeat recovery for TRANSIENT_LOCAL). Samples queue in
-  a KEEP_LAST(depth) buffer until the executor takes them, like rmw's queue.
+  detection and, when RELIABLE, heartbeat recovery for TRANSIENT_LOCAL). Samples are
+  decoded on arrival and queue in a KEEP_LAST(depth) buffer until the executor runs the
+  callback, like rmw's queue.
 * Service: a complete queryable; the reply carries the request's sequence number and
   client GID with a fresh timestamp.
 * Client: a querier (target ALL_COMPLETE, no consolidation); the request carries
@@ -19,6 +20,7 @@ Malformed or oversized payloads are counted (``stats``) and dropped, never raise
 from __future__ import annotations
 
 import collections
+import itertools
 import threading
 import time
 from typing import Any
@@ -58,9 +60,11 @@ class EndpointStats:
 
 
 def _callback_handler(fn: Any) -> Any:
+    """A Zenoh callback run by zenoh-python's dispatch thread (``indirect``), so Zenoh's
+    network threads never wait for the GIL while a long user callback runs."""
     import zenoh
 
-    return zenoh.handlers.Callback(fn, indirect=False)
+    return zenoh.handlers.Callback(fn, indirect=True)
 
 
 class _Endpoint:
@@ -147,8 +151,7 @@ class Publisher(_Endpoint):
         else:
             self._pub = session.declare_publisher(
                 self._keyexpr, congestion_control=congestion, reliability=reliability)
-        self._seq = 1
-        self._seq_lock = threading.Lock()
+        self._seq = itertools.count(1)  # next() is atomic under the GIL
         self._declare_token()
 
     @property
@@ -170,10 +173,8 @@ class Publisher(_Endpoint):
         else:
             raise TypeError(f"Expected {self.msg_type._type_name}, got "
                             f"{type(msg).__name__} on {self._name}")
-        with self._seq_lock:
-            seq = self._seq
-            self._seq += 1
-        self._pub.put(payload, attachment=att.encode(seq, time.time_ns(), self.gid))
+        self._pub.put(payload, attachment=att.encode(next(self._seq), time.time_ns(),
+                                                     self.gid))
 
     def get_subscription_count(self) -> int:
         return self._count_matching(EntityKind.SUBSCRIPTION)
@@ -201,7 +202,7 @@ class Subscription(_Endpoint):
                          topic, qos)
         prepare(msg_type)
         q = self.qos_profile
-        self._inbox: collections.deque[tuple[bytes, bytes | None]] = collections.deque(
+        self._inbox: collections.deque[tuple[Any, bytes | None]] = collections.deque(
             maxlen=None if q.history == HistoryPolicy.KEEP_ALL else q.depth)
         session = self._context.session
         handler = _callback_handler(self._on_sample)
@@ -229,30 +230,33 @@ class Subscription(_Endpoint):
         if len(payload) > MAX_PAYLOAD_BYTES:
             self.stats.dropped_oversized += 1
             return
-        attachment = sample.attachment
-        inbox = self._inbox
-        if inbox.maxlen is not None and len(inbox) >= inbox.maxlen:
-            self.stats.dropped_overflow += 1
-        inbox.append((payload.to_bytes(),
-                      None if attachment is None else attachment.to_bytes()))
-        self._node._notify(self)
-
-    def _execute_one(self) -> bool:  # executor thread
-        try:
-            payload, attachment = self._inbox.popleft()
-        except IndexError:
-            return False
+        # Wake the spinning thread now: its OS wake-up overlaps the decoding below (it
+        # cannot run Python before this callback returns anyway, the GIL is ours).
+        self._node._wake()
+        data = payload.to_bytes()
         if self.raw:
-            msg: Any = payload
+            msg: Any = data
         else:
             try:
-                msg = deserialize(self.msg_type, payload)
+                msg = deserialize(self.msg_type, data)
             except Exception as exc:
                 self.stats.dropped_malformed += 1
                 self._node.get_logger().warning(
                     f"dropped a malformed {self._type_name} sample on {self._name} "
-                    f"({len(payload)} bytes): {exc}", throttle_duration_sec=5.0)
-                return False
+                    f"({len(data)} bytes): {exc}", throttle_duration_sec=5.0)
+                return
+        attachment = sample.attachment
+        inbox = self._inbox
+        if inbox.maxlen is not None and len(inbox) >= inbox.maxlen:
+            self.stats.dropped_overflow += 1
+        inbox.append((msg, None if attachment is None else attachment.to_bytes()))
+        self._node._notify(self)
+
+    def _execute_one(self) -> bool:  # executor thread
+        try:
+            msg, attachment = self._inbox.popleft()
+        except IndexError:
+            return False
         if attachment is not None:
             try:
                 self.last_attachment = att.decode(attachment)
@@ -449,7 +453,7 @@ class Client(_Endpoint):
 
         import zenoh
 
-        self._querier.get(zenoh.handlers.Callback(on_reply, on_done, indirect=False),
+        self._querier.get(zenoh.handlers.Callback(on_reply, on_done, indirect=True),
                           payload=serialize(request),
                           attachment=att.encode(seq, time.time_ns(), self.gid))
         return future

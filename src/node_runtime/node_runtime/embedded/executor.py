@@ -105,7 +105,7 @@ class Timer:
         self._node = node
         self._canceled = not autostart
         self._destroyed = False
-        now = clock.now().nanoseconds
+        now = clock._now_ns()
         self._last_call_ns = now
         self._next_call_ns = now + self._period_ns
 
@@ -129,7 +129,7 @@ class Timer:
         self._canceled = True
 
     def reset(self) -> None:
-        now = self._clock.now().nanoseconds
+        now = self._clock._now_ns()
         self._last_call_ns = now
         self._next_call_ns = now + self._period_ns
         self._canceled = False
@@ -138,7 +138,7 @@ class Timer:
     def is_ready(self) -> bool:
         if self._canceled or self._destroyed:
             return False
-        now = self._clock.now().nanoseconds
+        now = self._clock._now_ns()
         if now < self._last_call_ns:  # clock went backwards: restart from now
             self._last_call_ns = now
             self._next_call_ns = now + self._period_ns
@@ -147,10 +147,10 @@ class Timer:
     def time_until_next_call(self) -> int | None:
         if self._canceled or self._destroyed:
             return None
-        return self._next_call_ns - self._clock.now().nanoseconds
+        return self._next_call_ns - self._clock._now_ns()
 
     def time_since_last_call(self) -> int:
-        return self._clock.now().nanoseconds - self._last_call_ns
+        return self._clock._now_ns() - self._last_call_ns
 
     def _wall_timeout(self) -> float | None:
         """Seconds of wall time to wait before this timer may be due (None: unknown)."""
@@ -158,10 +158,10 @@ class Timer:
             return None
         if isinstance(self._clock, ROSClock) and self._clock.ros_time_is_active:
             return None  # sim time: woken by the clock subscription
-        return max(0.0, (self._next_call_ns - self._clock.now().nanoseconds) / 1e9)
+        return max(0.0, (self._next_call_ns - self._clock._now_ns()) / 1e9)
 
     def _call(self) -> None:
-        now = self._clock.now().nanoseconds
+        now = self._clock._now_ns()
         self._last_call_ns = now
         nxt = self._next_call_ns + self._period_ns
         if nxt < now:

@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import array
 import math
+import operator
+import struct
 import threading
 from collections.abc import Callable, Iterable, Set
 from typing import Any
@@ -202,6 +204,37 @@ _IDL_NAMES = {"bool": "boolean", "byte": "octet", "float32": "float", "float64":
 _NUMERIC = set(_TYPECODES)
 
 
+class NumericSequence(array.array):
+    """``array.array`` (what rclpy gives for numeric sequences) that rosbags' generated CDR
+    code can also read directly (``.view(numpy.uint8)``), so no copy is needed to
+    serialise. It is an ``array.array`` in every other respect."""
+
+    def view(self, dtype: Any) -> np.ndarray:
+        return np.frombuffer(self, dtype=dtype) if len(self) else np.empty(0, dtype=dtype)
+
+    def __repr__(self) -> str:
+        return f"array({self.typecode!r}, {self.tolist()!r})" if len(self) else \
+            f"array({self.typecode!r})"
+
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        return (_numeric_sequence, (self.typecode, self.tobytes()))
+
+
+def _numeric_sequence(code: str, data: bytes) -> NumericSequence:
+    out = NumericSequence(code)
+    out.frombytes(data)
+    return out
+
+
+class BoolList(list):
+    """A ``list`` of bools (rclpy's type for ``bool[]``) readable by rosbags' CDR code."""
+
+    __slots__ = ()
+
+    def view(self, dtype: Any) -> np.ndarray:
+        return np.array(self, dtype=bool).view(dtype)
+
+
 def _fail(field: str, what: str) -> FieldValueError:
     return FieldValueError(f"The '{field}' field must be {what}")
 
@@ -317,11 +350,15 @@ class _Field:
             if self.base in _NUMERIC:
                 dtype = _DTYPES[self.base]
                 return lambda: np.zeros(n, dtype=dtype)
-            value = {"bool": False, "byte": b"\x00", "string": ""}[self.base]
+            if self.base == "bool":
+                return lambda: BoolList([False] * n)
+            value = {"byte": b"\x00", "string": ""}[self.base]
             return lambda: [value] * n
         if self.base in _NUMERIC:
             code = _TYPECODES[self.base]
-            return lambda: array.array(code)
+            return lambda: NumericSequence(code)
+        if self.base == "bool":
+            return BoolList
         return list
 
     def _validator(self) -> Callable[[Any], Any]:
@@ -369,6 +406,10 @@ class _Field:
                     return np.array([elem_check(x) for x in v], dtype=dtype)
                 return check_array
             code = _TYPECODES[self.base]
+            is_float = self.base in _FLOAT_LIMITS
+            elem_type = float if is_float else int
+            lo, hi = _INT_RANGES.get(self.base, (0, 0))
+            float32 = self.base == "float32"
 
             def check_seq(v: Any) -> Any:
                 if isinstance(v, array.array):
@@ -376,14 +417,18 @@ class _Field:
                         raise _fail(name, f"an array.array of type code '{code}'")
                     if length and len(v) > length:
                         raise _fail(name, what)
-                    return v
+                    return v if type(v) is NumericSequence else NumericSequence(code, v)
                 if not _is_sequence(v):
                     raise _fail(name, f"{what} of '{_IDL_NAMES[self.base]}' values "
                                       "(a numpy array is not accepted, as in rclpy: "
                                       "use .tolist())")
                 if length and len(v) > length:
                     raise _fail(name, what)
-                return array.array(code, [elem_check(x) for x in v])
+                # fast path: exact floats (a double holds any of them) / ints in range
+                if all(type(x) is elem_type for x in v) and not float32 and (
+                        is_float or not v or (lo <= min(v) and max(v) <= hi)):
+                    return NumericSequence(code, v)
+                return NumericSequence(code, [elem_check(x) for x in v])
             return check_seq
 
         if self.base == "byte" and self.nested is None:
@@ -401,12 +446,14 @@ class _Field:
                 return items
             return check_bytes
 
+        make = BoolList if self.base == "bool" and self.nested is None else list
+
         def check_list(v: Any) -> Any:
             if not _is_sequence(v):
                 raise _fail(name, what)
             if (fixed and len(v) != length) or (not fixed and length and len(v) > length):
                 raise _fail(name, what)
-            return [elem_check(x) for x in v]
+            return make([elem_check(x) for x in v])
         return check_list
 
 
@@ -464,14 +511,14 @@ class Message:
 def _make_property(field: _Field) -> property:
     slot = "_" + field.name
     check = field.check
-
-    def getter(self: Any) -> Any:
-        return getattr(self, slot)
+    store = object.__setattr__
 
     def setter(self: Any, value: Any) -> None:
-        object.__setattr__(self, slot, check(value))
+        store(self, slot, check(value))
 
-    return property(getter, setter, doc=f"Message field '{field.name}' ({field.idl}).")
+    # attrgetter: a C-level getter, since rosbags' codecs read every field through it
+    return property(operator.attrgetter(slot), setter,
+                    doc=f"Message field '{field.name}' ({field.idl}).")
 
 
 _classes: dict[str, type[Message]] = {}
@@ -498,6 +545,8 @@ def _build_class(name: str) -> type[Message]:
         namespace[f.name] = _make_property(f)
     for cname, ctype, cvalue in consts:
         namespace[cname] = bytes([cvalue]) if ctype == "byte" else cvalue
+    if not fields:  # rosbags' codecs read (and write) this placeholder of empty types
+        namespace["structure_needs_at_least_one_member"] = 0
     namespace["__init__"] = _make_init(fields)
     cls = type(name.rsplit("/", 1)[1], (Message,), namespace)
     cls.__qualname__ = cls.__name__
@@ -565,11 +614,95 @@ def is_message_class(cls: Any) -> bool:
 
 
 # ---------------------------------------------------------------------------------------
-# Conversion to and from rosbags objects, and CDR
+# CDR: rosbags' generated codecs, on our objects where possible
 # ---------------------------------------------------------------------------------------
+#
+# rosbags generates, per type, CDR functions that read fields by attribute and build
+# objects with ``cls(*values)``. Our classes have the same attribute names, and numeric and
+# bool sequences expose ``.view`` like numpy arrays, so for every type without ``byte``
+# fields ("direct" types) rosbags' serialiser runs on our messages as they are, and its
+# deserialiser builds our classes (its Msgdef's ``cls`` is replaced by a factory). Types with
+# ``byte`` fields (rclpy's ``bytes`` of length 1, rosbags' ``int``) are converted to and
+# from rosbags' dataclasses instead. Either way the bytes are rosbags' (see the tests).
 
+_direct: dict[str, bool] = {}
+_installed: set[str] = set()
 _to_rb: dict[str, Callable[[Any], Any]] = {}
 _from_rb: dict[str, Callable[[Any], Any]] = {}
+
+
+def is_direct(name: str) -> bool:
+    """True when rosbags' codecs can run on our objects of this type (no ``byte`` field)."""
+    if name not in _direct:
+        from rosbags.typesys.base import Nodetype
+
+        _direct[name] = True  # provisional, for recursive types
+        ok = True
+        for _fname, desc in typestore().fielddefs[name][1]:
+            kind, rest = desc
+            if kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+                kind, rest = rest[0]
+            if kind == Nodetype.NAME:
+                ok = ok and is_direct(rest)
+            elif rest[0] == "byte":
+                ok = False
+        _direct[name] = ok
+    return _direct[name]
+
+
+def _make_factory(cls: type[Message], fielddefs: list[tuple[str, Any]]) -> Callable[..., Any]:
+    """``factory(*values)`` -> our message, from the values rosbags' deserialiser decodes."""
+    env: dict[str, Any] = {"cls": cls, "np": np, "NumericSequence": NumericSequence,
+                           "BoolList": BoolList}
+    lines = ["def factory(*values):", "    msg = cls.__new__(cls)"]
+    by_name = {f.name: f for f in cls._fields}
+    for i, (fname, _desc) in enumerate(fielddefs):
+        f = by_name.get(fname)
+        if f is None:
+            continue  # structure_needs_at_least_one_member
+        v = f"values[{i}]"
+        if f.nested is not None or f.kind == "prim" or f.base == "string":
+            expr = v if f.kind != "array" or f.nested is None else f"list({v})"
+        elif f.base in _NUMERIC:
+            if f.kind == "array":
+                expr = f"np.array({v})"
+            else:
+                env[f"_c{i}"] = _TYPECODES[f.base]
+                lines.append(f"    a{i} = NumericSequence(_c{i})")
+                lines.append(f"    a{i}.frombytes({v}.view(np.uint8))")
+                expr = f"a{i}"
+        elif f.base == "bool":
+            expr = f"BoolList({v}.tolist())"
+        else:  # pragma: no cover - byte types are never direct
+            raise TypeError(f"field {fname} of {cls._type_name} cannot be decoded directly")
+        lines.append(f"    msg._{f.name} = {expr}")
+    lines.append("    return msg")
+    exec("\n".join(lines), env)  # generated from the type store's field names
+    return env["factory"]
+
+
+def _install(name: str) -> None:
+    """Make rosbags' codecs of a direct type produce our class (once per type)."""
+    if name in _installed:
+        return
+    import dataclasses
+
+    with _lock:
+        if name in _installed:
+            return
+        cls = get_message(name)
+        store = typestore()
+        for f in cls._fields:  # nested types first: their factories must be in place
+            if f.nested is not None:
+                _install(f.nested)
+        if is_direct(name):
+            msgdef = store.get_msgdef(name)
+            store.cache[name] = dataclasses.replace(
+                msgdef, cls=_make_factory(cls, store.fielddefs[name][1]))
+        else:
+            _converter_to(name)
+            _converter_from(name)
+        _installed.add(name)
 
 
 def _converter_to(name: str) -> Callable[[Any], Any]:
@@ -578,11 +711,8 @@ def _converter_to(name: str) -> Callable[[Any], Any]:
         return fn
     with _lock:
         cls = get_message(name)
-        store = typestore()
-        rb_cls = store.types[name]
-        parts: list[tuple[str, Callable[[Any], Any]]] = []
-        for f in cls._fields:
-            parts.append((f.name, _to_part(f)))
+        rb_cls = typestore().types[name]
+        parts = [(f.name, _to_part(f)) for f in cls._fields]
         needs_dummy = "structure_needs_at_least_one_member" in rb_cls.__dataclass_fields__
 
         def convert(msg: Any) -> Any:
@@ -598,6 +728,8 @@ def _converter_to(name: str) -> Callable[[Any], Any]:
 def _to_part(f: _Field) -> Callable[[Any], Any]:
     if f.nested is not None:
         nested = f.nested
+        if is_direct(nested):  # rosbags serialises our object as it is
+            return (lambda v: v) if f.kind == "msg" else list
         if f.kind == "msg":
             return lambda v: _converter_to(nested)(v)
         return lambda v: [_converter_to(nested)(x) for x in v]
@@ -609,7 +741,7 @@ def _to_part(f: _Field) -> Callable[[Any], Any]:
         dtype = _DTYPES[f.base]
         if f.kind == "array":
             return lambda v: np.ascontiguousarray(v, dtype=dtype)
-        return lambda v: np.frombuffer(v, dtype=dtype)
+        return lambda v: np.frombuffer(v, dtype=dtype) if len(v) else np.empty(0, dtype)
     if f.base == "bool":
         return lambda v: np.array(v, dtype=bool)
     if f.base == "byte":
@@ -639,6 +771,8 @@ def _converter_from(name: str) -> Callable[[Any], Any]:
 def _from_part(f: _Field) -> Callable[[Any], Any]:
     if f.nested is not None:
         nested = f.nested
+        if is_direct(nested):  # rosbags already built our object
+            return (lambda v: v) if f.kind == "msg" else list
         if f.kind == "msg":
             return lambda v: _converter_from(nested)(v)
         return lambda v: [_converter_from(nested)(x) for x in v]
@@ -658,37 +792,62 @@ def _from_part(f: _Field) -> Callable[[Any], Any]:
             return lambda v: np.array(v, dtype=dtype)
         code = _TYPECODES[f.base]
 
-        def to_array(v: Any) -> array.array:
-            out = array.array(code)
+        def to_array(v: Any) -> NumericSequence:
+            out = NumericSequence(code)
             out.frombytes(np.ascontiguousarray(v, dtype=dtype).tobytes())
             return out
         return to_array
     if f.base == "bool":
-        return lambda v: [bool(x) for x in v]
+        return lambda v: BoolList(bool(x) for x in v)
     if f.base == "byte":
         return lambda v: [bytes([b]) for b in np.asarray(v).view(np.uint8).tobytes()]
     return list
 
 
+_size_hint: dict[str, int] = {}
+_ENCAPSULATION_LE = b"\x00\x01\x00\x00"
+
+
 def serialize(msg: Message) -> bytes:
-    """CDR (little endian, with the 4-byte encapsulation header) of a message."""
+    """CDR (little endian, with the 4-byte encapsulation header) of a message.
+
+    Byte-identical to ``Typestore.serialize_cdr``. For direct types it skips rosbags' size
+    pre-pass when the last size of the type (doubled) is enough: rosbags' generated
+    serialiser writes into a fresh zeroed buffer and reports where it stopped.
+    """
     name = msg._type_name
-    rb = (_to_rb.get(name) or _converter_to(name))(msg)
-    return bytes((_store or typestore()).serialize_cdr(rb, name))
+    if name not in _installed:
+        _install(name)
+    store = _store or typestore()
+    if not _direct[name]:
+        return bytes(store.serialize_cdr(_to_rb[name](msg), name))
+    hint = _size_hint.get(name)
+    if hint is not None:
+        buf = bytearray(hint)
+        try:
+            end = store.get_msgdef(name).serialize_cdr_le(memoryview(buf)[4:], 0, msg, store)
+        except (IndexError, ValueError, struct.error):
+            end = None  # did not fit: measure exactly below
+        if end is not None and end + 4 <= hint:
+            buf[:4] = _ENCAPSULATION_LE
+            return bytes(buf[:end + 4])
+    data = bytes(store.serialize_cdr(msg, name))
+    _size_hint[name] = max(64, 2 * len(data))
+    return data
 
 
 def deserialize(cls: type[Message], data: bytes | memoryview) -> Message:
     """Message of class ``cls`` from CDR bytes; raises on malformed data."""
     name = cls._type_name
-    rb = (_store or typestore()).deserialize_cdr(data, name)
-    return (_from_rb.get(name) or _converter_from(name))(rb)
+    if name not in _installed:
+        _install(name)
+    obj = (_store or typestore()).deserialize_cdr(data, name)
+    return obj if _direct[name] else _from_rb[name](obj)
 
 
 def prepare(cls: type[Message]) -> None:
-    """Build the class's converters and rosbags codecs now (not on the first message)."""
-    _converter_to(cls._type_name)
-    _converter_from(cls._type_name)
-    typestore().get_msgdef(cls._type_name)
+    """Set up the codecs of ``cls`` now rather than on the first message."""
+    _install(cls._type_name)
 
 
 def _iter_fields(msg: Message) -> Iterable[tuple[str, Any]]:
