@@ -177,3 +177,25 @@ def test_registering_new_definitions() -> None:
         get_message("nope_msgs/msg/Nothing")
     with pytest.raises(ValueError):
         register_service_definition("bad/srv/X", "int32 a\n")
+
+
+def test_sequence_containers_behave_like_rclpys() -> None:
+    import pickle
+
+    msg = JointState(position=[1.0, 2.0])
+    assert isinstance(msg.position, array.array) and repr(msg.position) == \
+        "array('d', [1.0, 2.0])"
+    msg.position.append(3.0)
+    assert list(msg.position) == [1.0, 2.0, 3.0]
+    assert pickle.loads(pickle.dumps(msg.position)) == msg.position
+    plain = array.array("d", [4.0])
+    msg.position = plain                       # a plain array.array is accepted
+    assert list(msg.position) == [4.0]
+    with pytest.raises(AssertionError, match="type code"):
+        msg.position = array.array("f", [1.0])
+    assert copy.deepcopy(msg) == msg
+    Bools = get_message("rcl_interfaces/msg/ParameterValue")
+    value = Bools(bool_array_value=[True, False])
+    assert value.bool_array_value == [True, False]
+    with pytest.raises(AssertionError, match="bool_array_value"):
+        value.bool_array_value = [1]

@@ -3,8 +3,12 @@ entry point, each a separate Python process; no fake middleware."""
 
 from __future__ import annotations
 
+import json
 import re
 import signal
+import socket
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -136,3 +140,53 @@ def test_router_restart_is_reconnected(make_harness) -> None:
         h.wait_graph(lambda names: {"/talker", "/listener"} <= set(names), timeout=15)
     finally:
         h.cleanup()
+
+
+def test_sigterm_without_spinning_still_shuts_down(procs) -> None:
+    script = ("import time, node_runtime as rt\n"
+              "rt.init()\n"
+              "node = rt.Node('sleeper')\n"
+              "print('up', flush=True)\n"
+              "while True:\n"
+              "    time.sleep(0.1)\n")
+    sleeper = procs.spawn("-c", script)
+    sleeper.wait_for("^up$", timeout=15)
+    procs.wait_graph(lambda names: "/sleeper" in names)
+    assert sleeper.stop(signal.SIGTERM) == 143            # terminated on request, cleanly
+    assert not sleeper.matching("Traceback")
+    procs.wait_graph(lambda names: "/sleeper" not in names)
+
+
+def test_log_level_and_domain_isolation(procs) -> None:
+    quiet = procs.node("talker", "-p", "period:=0.05", "--log-level", "warn")
+    procs.wait_graph(lambda names: "/talker" in names)
+    time.sleep(0.5)
+    assert quiet.matching(r"\[node_runtime\] using")       # the runtime line is not a log
+    assert not quiet.matching(r"\[INFO\]")                 # INFO is below --log-level warn
+    other = dict(procs.env, ROS_DOMAIN_ID=str(procs.domain_id + 1))
+    out = subprocess.run([sys.executable, "-m", "node_runtime.cli", "node", "list"],
+                         env=other, capture_output=True, text=True, timeout=20)
+    assert out.returncode == 0 and "/talker" not in out.stdout.split()
+
+
+def test_router_honours_its_config_variable(procs, tmp_path: Path) -> None:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    config = tmp_path / "router.json5"
+    config.write_text(json.dumps({"mode": "router", "listen": {
+        "endpoints": [f"tcp/127.0.0.1:{port}"]}, "scouting": {"multicast": {
+            "enabled": False}}}))
+    env = dict(procs.env, ZENOH_ROUTER_CONFIG_URI=str(config))
+    router = subprocess.Popen([sys.executable, "-m", "node_runtime.router"], env=env,
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        line = router.stdout.readline()
+        assert f"tcp/127.0.0.1:{port}" in line and "ready" in line
+    finally:
+        router.terminate()
+        router.wait(10)
+    bad = subprocess.run([sys.executable, "-m", "node_runtime.router"], env=dict(
+        procs.env, ZENOH_ROUTER_CONFIG_URI=str(tmp_path / "missing.json5")),
+        capture_output=True, text=True, timeout=20)
+    assert bad.returncode == 2 and "ZENOH_ROUTER_CONFIG_URI" in bad.stderr
