@@ -270,3 +270,23 @@ def test_namespace_and_remaps_from_cli_args(context, spin) -> None:
     assert node.create_publisher(String, "~/private", 10).topic_name == \
         "/robot/mover/private"
     assert node.declare_parameter("rate", 1).value == 5
+
+
+def test_log_records_are_published_on_rosout(context, spin, capfd) -> None:
+    Log = get_message("rcl_interfaces/msg/Log")
+    speaker = Node("speaker", context=context, start_parameter_services=False)
+    reader = Node("reader", context=context, start_parameter_services=False,
+                  enable_rosout=False)
+    records = []
+    reader.create_subscription(Log, "/rosout", records.append,
+                               QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(speaker)
+    executor.add_node(reader)
+    speaker.get_logger().warning("hello rosout")
+    speaker.get_logger().get_child("sub").info("from a child")
+    assert spin(executor, lambda: len(records) >= 2, 5.0)
+    assert [(r.name, r.level, r.msg) for r in records[-2:]] == [
+        ("speaker", Log.WARN, "hello rosout"), ("speaker.sub", Log.INFO, "from a child")]
+    assert records[-2].file.endswith("test_runtime_inprocess.py") and records[-2].line > 0
+    assert "[WARN]" in capfd.readouterr().err

@@ -1,6 +1,7 @@
 """Loggers with rclpy's interface (``rclpy.logging``), printing to stderr as rcutils does.
 
-Line format ``[INFO] [1700000000.123456789] [talker]: message`` (rcutils' default);
+Line format ``[INFO] [1700000000.123456789] [talker]: message`` (rcutils' default); a
+node's logger also publishes each record on ``/rosout`` (rcl_interfaces/Log), as rcl does;
 ``RCUTILS_CONSOLE_OUTPUT_FORMAT`` may change it with the tokens ``{severity}``, ``{name}``,
 ``{message}``, ``{time}``, ``{time_as_nanoseconds}``. Levels are hierarchical over dotted
 names: ``talker.child`` inherits ``talker``'s level unless set itself.
@@ -77,13 +78,14 @@ def _emit(severity: LoggingSeverity, name: str, message: str) -> None:
 class RcutilsLogger:
     """A named logger (``rclpy.impl.rcutils_logger.RcutilsLogger``)."""
 
-    def __init__(self, name: str = "") -> None:
+    def __init__(self, name: str = "", sink: Any = None) -> None:
         self.name = name
+        self._sink = sink  # a node's /rosout publisher: sink(severity, name, message, caller)
 
     def get_child(self, name: str) -> RcutilsLogger:
         if not name:
             raise ValueError("Child logger name must not be empty")
-        return RcutilsLogger(f"{self.name}.{name}" if self.name else name)
+        return RcutilsLogger(f"{self.name}.{name}" if self.name else name, self._sink)
 
     def set_level(self, level: int) -> None:
         set_logger_level(self.name, level)
@@ -115,6 +117,8 @@ class RcutilsLogger:
                     return False
                 _throttle_last[key] = now
         _emit(severity, self.name, str(message))
+        if self._sink is not None:
+            self._sink(severity, self.name, str(message), kwargs.get("_caller", ""))
         return True
 
     def _caller_key(self) -> str:

@@ -13,7 +13,7 @@ import weakref
 from collections.abc import Callable, Iterable
 from typing import Any
 
-from .clock import Clock, ROSClock, Time
+from .clock import Clock, Duration, ROSClock, Time
 from .context import Context, default_context
 from .endpoints import Client, Publisher, Service, Subscription
 from .exceptions import (
@@ -40,6 +40,7 @@ from .names import (
 )
 from .parameters import Parameter, check_descriptor
 from .qos import (
+    DurabilityPolicy,
     QoSProfile,
     ReliabilityPolicy,
     as_profile,
@@ -147,6 +148,16 @@ class Node:
         self._clock = ROSClock()
         self._clock._add_change_callback(self._wake)
         self._clock_sub: Subscription | None = None
+        self._rosout_pub: Publisher | None = None
+        self._in_rosout = False
+        if enable_rosout:
+            # rcl's rosout QoS (rcl_qos_profile_rosout_default): keep 1000, reliable,
+            # transient local, lifespan 10 s.
+            self._rosout_pub = self.create_publisher(
+                get_message("rcl_interfaces/msg/Log"), "/rosout",
+                QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                           lifespan=Duration(seconds=10)))
+            self._logger._sink = self._publish_rosout
         self._parameter_event_pub = self.create_publisher(
             _msg("ParameterEvent"), "/parameter_events", qos_profile_parameter_events)
         use_sim_time = self.declare_parameter("use_sim_time", False).value
@@ -395,6 +406,22 @@ class Node:
             self._clock_sub.destroy()
             self._clock_sub = None
         self._clock._set_ros_time_is_active(enabled)
+
+    def _publish_rosout(self, severity: int, name: str, message: str, caller: str) -> None:
+        pub = self._rosout_pub
+        if pub is None or pub._destroyed or self._in_rosout:
+            return
+        self._in_rosout = True  # a failure below logs, which must not recurse
+        try:
+            file, _, line = caller.rpartition(":")
+            pub.publish(get_message("rcl_interfaces/msg/Log")(
+                stamp=self._clock.now().to_msg(), level=int(severity), name=name,
+                msg=message, file=file, function="",
+                line=int(line) if line.isdigit() else 0))
+        except Exception:  # logging must never take a node down
+            pass
+        finally:
+            self._in_rosout = False
 
     def _on_clock(self, msg: Any) -> None:
         self._clock.set_ros_time_override(Time.from_msg(msg.clock))
