@@ -39,11 +39,12 @@
     slew_rate: [.inf, .inf]     # V/s, .inf = none
     y_min: [-.inf, -.inf]       # rad, constrained mode only
     y_max: [.inf, .inf]         # rad
+    output_bound_weight: [1000.0, 1000.0]  # rho_i of the soft output bounds (exact penalty)
     move_weight: [0.0, 0.0]     # lambda_j on the input increments (not in the paper)
     pairing: [0, 1]             # selfish: input serving each output
     nash_tol: 1.0e-07           # V
     nash_max_iter: 50
-    qp_eps: 1.0e-09
+    qp_eps: 1.0e-06              # OSQP eps_abs = eps_rel (active-set identification)
     qp_max_iter: 10000
     output_names: [theta, psi]
     input_names: [v_mp, v_my]

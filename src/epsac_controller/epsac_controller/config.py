@@ -41,7 +41,9 @@ CONSTRAINT_MODES: tuple[str, ...] = ("clipping", "constrained")
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 #: Fields indexed by output (``n_y`` entries) and by input (``n_u`` entries).
-_PER_OUTPUT = ("y_op", "N1", "N2", "y_min", "y_max", "pairing", "output_names")
+_PER_OUTPUT = (
+    "y_op", "N1", "N2", "y_min", "y_max", "output_bound_weight", "pairing", "output_names"
+)
 _PER_INPUT = ("u_op", "Nu", "u_min", "u_max", "slew_rate", "move_weight", "input_names")
 #: Fields whose change invalidates the internal model's state (see ``reconfigure``).
 MODEL_FIELDS: tuple[str, ...] = ("Ts", "model_num", "model_den", "y_op", "u_op")
@@ -109,7 +111,13 @@ class EpsacConfig:
         slew_rate: Input slew limits ``|du/dt| <= slew_rate``, V/s (``inf`` = none).
         y_min: Lower output bounds over the prediction horizon, rad (``-inf`` = none);
             used by ``constraints="constrained"`` only.
-        y_max: Upper output bounds, rad (``inf`` = none).
+        y_max: Upper output bounds, rad (``inf`` = none). Output bounds are soft
+            (always feasible): see ``output_bound_weight``.
+        output_bound_weight: ``ρ_i > 0`` of the soft output bounds: output ``i``'s cost
+            gains ``ρ_i (s_i + s_i²)`` for a violation ``s_i`` (rad) of its bounds over
+            the horizon. An exact penalty: when the hard bounds can be met and ``ρ_i``
+            exceeds the sum of their multipliers (cost units of eq 5), the bounds hold
+            exactly (``docs/controllers.md``).
         move_weight: Move-suppression weights ``λ_j >= 0`` on the increments
             ``Δu_j(t+k)`` over the control horizon (not in the paper; default 0).
         pairing: ``pairing[i]`` is the input that serves output ``i`` in the selfish
@@ -140,11 +148,12 @@ class EpsacConfig:
     slew_rate: tuple[float, ...] = (math.inf, math.inf)
     y_min: tuple[float, ...] = (-math.inf, -math.inf)
     y_max: tuple[float, ...] = (math.inf, math.inf)
+    output_bound_weight: tuple[float, ...] = (1e3, 1e3)
     move_weight: tuple[float, ...] = (0.0, 0.0)
     pairing: tuple[int, ...] = (0, 1)
     nash_tol: float = 1e-7
     nash_max_iter: int = 50
-    qp_eps: float = 1e-9
+    qp_eps: float = 1e-6
     qp_max_iter: int = 10000
     output_names: tuple[str, ...] = ("theta", "psi")
     input_names: tuple[str, ...] = ("v_mp", "v_my")
@@ -217,6 +226,9 @@ class EpsacConfig:
         for i, (lo, hi) in enumerate(zip(v["y_min"], v["y_max"], strict=True)):
             if lo >= hi or lo == math.inf or hi == -math.inf:
                 raise ValueError(f"y_min[{i}]: must be < y_max[{i}] = {hi}, got {lo}")
+        v["output_bound_weight"] = as_float_tuple(
+            "output_bound_weight", _broadcast(self.output_bound_weight, n_y), n_y, positive=True
+        )
         v["move_weight"] = as_float_tuple(
             "move_weight", _broadcast(self.move_weight, n_u), n_u, nonneg=True
         )

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from epsac_controller.config import MODEL_FIELDS, EpsacConfig
+from epsac_controller.constraints import ConstraintRows
 from epsac_controller.diagnostics import EpsacDiagnostics
 from epsac_controller.model import (
     DiscreteModel,
@@ -46,7 +47,6 @@ from epsac_controller.noise import (
 )
 from epsac_controller.prediction import (
     block_offsets,
-    difference_matrix,
     move_penalty,
     prediction_matrix,
     selfish_gain,
@@ -54,7 +54,7 @@ from epsac_controller.prediction import (
     solidary_gain,
     solidary_hessian,
 )
-from epsac_controller.qp import INFTY, FixedQp
+from epsac_controller.qp import INFTY, FixedQp, QpResult
 
 __all__ = ["EpsacController", "base_update"]
 
@@ -158,18 +158,11 @@ class _Plan:
         self.slew = np.asarray(cfg.slew_rate, dtype=float) * cfg.Ts  # V per sample
         self.has_slew = bool(np.any(np.isfinite(self.slew)))
         self.slew_q = np.minimum(self.slew, INFTY)
-        # output bounds as OSQP takes them (±INFTY = none)
-        self.y_min = np.clip(np.asarray(cfg.y_min, dtype=float), -INFTY, INFTY)
-        self.y_max = np.clip(np.asarray(cfg.y_max, dtype=float), -INFTY, INFTY)
-        self.bounded = [
-            bool(math.isfinite(lo) or math.isfinite(hi))
-            for lo, hi in zip(cfg.y_min, cfg.y_max, strict=True)
-        ]
-        self.has_output_bounds = any(self.bounded)
         self.ones_per_move = all(nu == 1 for nu in cfg.Nu)
 
         self.qp: FixedQp | None = None
         self.game: NashGame | None = None
+        self.cons: ConstraintRows | None = None
         if cfg.constraints == "constrained":
             self._build_constrained(cfg)
 
@@ -200,46 +193,31 @@ class _Plan:
         return W
 
     def _build_constrained(self, cfg: EpsacConfig) -> None:
-        """QP (12): rows [box (every move); slew (limited inputs); bounded outputs]."""
-        n_U = self.n_U
-        blocks = [np.eye(n_U)]
-        # bound of each row, an index into source = [box (n_U), slew (n_u), outputs (n_Y)]
-        index = [np.arange(n_U)]
-        # slew: the first increment u(t) - u(t-1) = U_j[0] is a bound on one move, merged
-        # into its box row each step (parallel rows would make the QP degenerate); the
-        # later increments U_j[k] - U_j[k-1] are rows of their own
-        for j in range(cfg.n_u):
-            if math.isfinite(self.slew[j]) and cfg.Nu[j] > 1:
-                d = np.zeros((cfg.Nu[j] - 1, n_U))
-                d[:, self.cols[j]] = difference_matrix(cfg.Nu[j])[1:]
-                blocks.append(d)
-                index.append(np.full(cfg.Nu[j] - 1, n_U + j))
-        for i in range(cfg.n_y):
-            if self.bounded[i]:
-                blocks.append(self.G[self.rows[i], :])
-                index.append(n_U + cfg.n_u + np.arange(self.rows[i].start, self.rows[i].stop))
-        self.qp_A = np.vstack(blocks)
-        self.qp_index = np.concatenate(index)
-        self.box_only = len(blocks) == 1
+        """QP (12) and, for the selfish strategy, the game (:mod:`.constraints` rows)."""
+        self.cons = ConstraintRows(
+            self.G, self.rows, self.cols, self.slew, cfg.y_min, cfg.y_max,
+            cfg.output_bound_weight,
+        )
+        H = solidary_hessian(self.G, self.penalty)
+        scale = float(np.mean(np.diag(H)))  # the moves' scale (slack weights excluded)
+        slack = range(self.cons.n_U, self.cons.n_x)
         self.qp = FixedQp(
-            solidary_hessian(self.G, self.penalty), self.qp_A, cfg.qp_eps, cfg.qp_max_iter
+            self.cons.hessian(H), self.cons.A, cfg.qp_eps, cfg.qp_max_iter, scale, slack
         )
         if cfg.strategy == "selfish":
             M, E = selfish_system(self.G, cfg.N1, cfg.N2, cfg.Nu, cfg.pairing, self.penalty)
-            self.game = NashGame(
-                self.G,
-                M,
-                E,
-                self.rows,
-                self.cols,
-                cfg.pairing,
-                self.penalty,
-                [math.isfinite(s) for s in self.slew],
-                self.bounded,
-                cfg.qp_eps,
-                cfg.qp_max_iter,
+            M_x, self.game_E, self.game_c, var_owner, row_owner = self.cons.game(
+                M, E, cfg.pairing
             )
-            self.game_index = self.game.bound_index(cfg.n_u, self.n_Y)
+            scales = {}
+            for i, j in enumerate(cfg.pairing):
+                G_ij = self.G[self.rows[i], self.cols[j]]
+                own = G_ij.T @ G_ij + self.penalty[self.cols[j], self.cols[j]]
+                scales[j] = float(np.mean(np.diag(own)))
+            self.game = NashGame(
+                M_x, self.cons.A, var_owner, row_owner, scales, cfg.qp_eps, cfg.qp_max_iter,
+                slack,
+            )
 
 
 #: Sentinels of ``_Record.active``: counted when the diagnostics are read.
@@ -255,6 +233,7 @@ class _Record:
         "active",
         "applied",
         "bounds",
+        "certified",
         "error",
         "fallback",
         "fallbacks",
@@ -269,6 +248,8 @@ class _Record:
         "step",
         "step_time",
         "sweeps",
+        "violation",
+        "x_full",
         "y_base",
     )
 
@@ -356,6 +337,8 @@ class EpsacController:
         self._z = self._fresh_z(plan, u_prev)
         if plan.game is not None:
             plan.game.forget()
+        if plan.qp is not None:
+            plan.qp.forget()
         self._first = True
         self._fallbacks = 0
         self._steps = 0
@@ -452,6 +435,7 @@ class EpsacController:
             requested = u_last + plan.K_first @ error
             rec.U, rec.status, rec.iterations, rec.sweeps = None, "unconstrained", 0, 0
             rec.residual, rec.active, rec.qp_solves, rec.fallback = 0.0, _COUNT_SATURATED, 0, ""
+            rec.certified, rec.violation = True, 0.0
         else:
             U = self._constrained(rec, error, y_base, u_last)
             requested = u_last + U[plan.first]
@@ -486,6 +470,8 @@ class EpsacController:
         """The moves of the constrained modes; fills ``rec``'s solver fields."""
         plan = self._plan
         cfg = plan.cfg
+        cons = plan.cons
+        assert cons is not None
         U_free = plan.K @ error
         if plan.ones_per_move:
             box_lo, box_hi = plan.u_min - u_last, plan.u_max - u_last
@@ -495,28 +481,29 @@ class EpsacController:
         if plan.has_slew:  # the first move's slew limit, merged into its box bounds
             box_lo[plan.first] = np.maximum(box_lo[plan.first], -plan.slew_q)
             box_hi[plan.first] = np.minimum(box_hi[plan.first], plan.slew_q)
-        rec.sweeps, rec.residual = 0, 0.0
+        lower, upper = cons.bounds(box_lo, box_hi, y_base)
+        rec.bounds = (lower, upper)
+        rec.sweeps, rec.residual, rec.violation = 0, 0.0, 0.0
         if cfg.strategy == "selfish":
             assert plan.game is not None
-            if plan.box_only:  # the game's rows are the moves, in input order
-                lower, upper = box_lo, box_hi
-            else:
-                lower, upper = self._row_bounds(plan.game_index, box_lo, box_hi, y_base)
+            x_free = U_free if not cons.n_s else np.concatenate([U_free, np.zeros(cons.n_s)])
+            b = plan.game_E @ error + plan.game_c
             res: NashResult = plan.game.solve(
-                error, U_free, lower, upper, cfg.nash_tol, cfg.nash_max_iter
+                b, x_free, lower, upper, cfg.nash_tol, cfg.nash_max_iter, cons.slack_rows
             )
-            rec.sweeps, rec.residual = res.sweeps + res.active_set_iterations, res.residual
-            rec.iterations, rec.qp_solves, rec.active = res.iterations, res.qp_solves, res.active
+            rec.sweeps, rec.residual = res.sweeps + res.active_set_iterations, res
+            rec.iterations, rec.qp_solves = res.iterations, res.qp_solves
             if res.converged:
                 rec.status = {"interior": "interior", "certified": "nash_certified"}.get(
                     res.status, "nash_converged"
                 )
+                rec.certified = res.certified
                 rec.fallback = ""
-                rec.U = res.U
-                return res.U
+                rec.active = 0 if res.status == "interior" else _COUNT_QP_ROWS
+                return self._keep(rec, res.x)
             # documented fallback: the constrained solidary QP (then clipping)
-            reason = f"nash_{res.status} (residual {res.residual:.3g} V)"
-            U = self._solidary_qp(rec, plan.K_solidary @ error, error, y_base, box_lo, box_hi)
+            reason = f"nash_{res.status} (residual {res.residual:.3g})"
+            U = self._solidary_qp(rec, plan.K_solidary @ error, error, lower, upper)
             rec.iterations += res.iterations
             rec.qp_solves += res.qp_solves
             if rec.status != "fallback_clipping":
@@ -525,54 +512,57 @@ class EpsacController:
             else:
                 rec.fallback = f"{reason}; {rec.fallback}"
             return U
-        U = self._solidary_qp(rec, U_free, error, y_base, box_lo, box_hi)
-        return U
+        return self._solidary_qp(rec, U_free, error, lower, upper)
+
+    def _keep(self, rec: _Record, x: FloatArray) -> FloatArray:
+        """Record the plan ``x = [U; s]``; return the moves ``U``."""
+        cons = self._plan.cons
+        assert cons is not None
+        rec.x_full = x
+        if cons.n_s:
+            rec.violation = max(float(np.max(x[cons.n_U :])), 0.0)
+            x = x[: cons.n_U]
+        rec.U = x
+        return x
 
     def _solidary_qp(
         self,
         rec: _Record,
         U_free: FloatArray,
         error: FloatArray,
-        y_base: FloatArray,
-        box_lo: FloatArray,
-        box_hi: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
     ) -> FloatArray:
         """QP (12) for the solidary cost; fallback: the clipped unconstrained optimum."""
         plan = self._plan
-        assert plan.qp is not None
+        qp, cons = plan.qp, plan.cons
+        assert qp is not None and cons is not None
         rec.fallback = ""
-        if plan.box_only:
-            lower, upper = box_lo, box_hi
-            inside = bool((U_free >= lower).all() and (U_free <= upper).all())
+        if cons.box_only:
+            x_free = U_free
+            viol_lo, viol_hi = U_free < lower, U_free > upper
         else:
-            lower, upper = self._row_bounds(plan.qp_index, box_lo, box_hi, y_base)
-            ax = plan.qp_A @ U_free
-            inside = bool((ax >= lower).all() and (ax <= upper).all())
-        if inside:
+            x_free = np.concatenate([U_free, np.zeros(cons.n_s)]) if cons.n_s else U_free
+            ax = cons.A @ x_free
+            viol_lo, viol_hi = ax < lower, ax > upper
+        if not (viol_lo.any() or viol_hi.any()):
             rec.status, rec.iterations, rec.active, rec.qp_solves = "interior", 0, 0, 0
-            rec.U = U_free
-            return U_free
-        res = plan.qp.solve_osqp(-(plan.G.T @ error), lower, upper)
-        rec.iterations, rec.qp_solves = res.iterations, 1
+            rec.certified = True
+            return self._keep(rec, x_free)
+        if cons.n_s:
+            viol_lo = viol_lo | (cons.slack_rows & ~viol_hi)
+        q = cons.linear_term(-(plan.G.T @ error))
+        res: QpResult = qp.solve_constrained(q, lower, upper, viol_lo, viol_hi)
+        rec.iterations, rec.qp_solves = res.iterations, int(res.called_solver)
+        rec.certified = res.certified
         if res.ok:
-            rec.status, rec.active, rec.U = "solved", _COUNT_QP_ROWS, res.x
-            rec.bounds = (lower, upper)
-            return res.x
-        U = np.minimum(np.maximum(U_free, box_lo), box_hi)
-        rec.status, rec.active, rec.U = "fallback_clipping", 0, U
+            rec.status, rec.active = res.status, _COUNT_QP_ROWS
+            return self._keep(rec, res.x)
+        n_U = cons.n_U
+        U = np.minimum(np.maximum(U_free, lower[:n_U]), upper[:n_U])
+        rec.status, rec.active, rec.U, rec.certified = "fallback_clipping", 0, U, False
         rec.fallback = f"qp_{res.status}"
         return U
-
-    def _row_bounds(
-        self, index: FloatArray, box_lo: FloatArray, box_hi: FloatArray, y_base: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        """Bounds of constraint rows from ``source = [box, slew, outputs]`` (by index)."""
-        plan = self._plan
-        y_lo = plan.y_min[plan.row_out] - y_base
-        y_hi = plan.y_max[plan.row_out] - y_base
-        lo_src = np.concatenate([box_lo, -plan.slew_q, y_lo])
-        hi_src = np.concatenate([box_hi, plan.slew_q, y_hi])
-        return lo_src[index], hi_src[index]
 
     # ------------------------------------------------------------------ diagnostics
     @staticmethod
@@ -606,6 +596,8 @@ class EpsacController:
                 fallback="",
                 fallbacks=self._fallbacks,
                 step=0,
+                certified=False,
+                output_violation=0.0,
                 output_names=cfg.output_names,
                 input_names=cfg.input_names,
             )
@@ -614,8 +606,8 @@ class EpsacController:
         if active == _COUNT_SATURATED:
             active = int(np.count_nonzero(rec.applied != rec.requested))
         elif active == _COUNT_QP_ROWS:
-            assert plan.qp is not None
-            active = plan.qp.count_active(rec.U, *rec.bounds)
+            assert plan.cons is not None
+            active = plan.cons.count_active(rec.x_full, *rec.bounds)
         return EpsacDiagnostics(
             strategy=cfg.strategy,
             constraints=cfg.constraints,
@@ -628,12 +620,16 @@ class EpsacController:
             solver_status=rec.status,
             iterations=rec.iterations,
             nash_iterations=rec.sweeps,
-            nash_residual=rec.residual,
+            nash_residual=float(
+                rec.residual if isinstance(rec.residual, float) else rec.residual.residual
+            ),
             active_constraints=active,
             qp_solved=rec.qp_solves,
             fallback=rec.fallback,
             fallbacks=rec.fallbacks,
             step=rec.step,
+            certified=bool(rec.certified),
+            output_violation=rec.violation,
             output_names=cfg.output_names,
             input_names=cfg.input_names,
         )

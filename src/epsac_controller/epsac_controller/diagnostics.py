@@ -27,12 +27,18 @@ class EpsacDiagnostics:
         solve_time_s: Time spent computing the moves (gain product, QP or game), s.
         step_time_s: Time of the whole step, s.
         solver_status: ``"unconstrained"`` (clipping), ``"interior"`` (the unconstrained
-            optimum met every constraint), ``"solved"`` (OSQP), ``"nash_converged"``,
+            optimum met every constraint), ``"certified"`` (solidary: exact on an active
+            set, OSQP not called), ``"solved"`` (solidary: OSQP ran), ``"nash_certified"``
+            (selfish: exact equilibrium), ``"nash_converged"`` (selfish: best-response
+            sweeps converged to ``nash_tol`` without a certificate),
             ``"fallback_solidary"`` or ``"fallback_clipping"`` (see ``fallback``), or
             ``"not_started"`` before the first step.
         iterations: OSQP iterations summed over the step's QP solves (0 when none ran).
-        nash_iterations: Best-response sweeps of the constrained selfish game.
-        nash_residual: Largest move change over the last sweep, V (0 when exact).
+        nash_iterations: Best-response sweeps plus active-set guesses of the
+            constrained selfish game.
+        nash_residual: Selfish: the players' KKT residual of a certified equilibrium (in
+            the variables' units, V for moves: rounding), else the largest change over
+            the last sweep; 0 otherwise.
         active_constraints: Constraint rows at a bound in the QP solution; with
             clipping, the number of inputs that were saturated.
         qp_solved: Number of OSQP solves in the step.
@@ -40,6 +46,10 @@ class EpsacDiagnostics:
         fallbacks: Fallbacks applied since the last reset (cumulative).
         step: Steps since the last reset.
         output_names, input_names: Channel names for the flat keys of :meth:`as_dict`.
+        certified: Whether the moves are proven optimal for the step's problem (the
+            unconstrained optimum, or a KKT certificate of the QP / the equilibrium).
+        output_violation: Largest violation of a soft output bound by the plan, rad
+            (0 when the bounds hold: the plan then solves the hard-bounded problem).
     """
 
     strategy: str
@@ -61,6 +71,8 @@ class EpsacDiagnostics:
     step: int
     output_names: tuple[str, ...]
     input_names: tuple[str, ...]
+    certified: bool = False
+    output_violation: float = 0.0
 
     controller: str = "epsac"
 
@@ -71,7 +83,8 @@ class EpsacDiagnostics:
         ``applied_<input>``, ``predicted_<output>`` (at ``t+N2``), ``noise_<output>``,
         ``solve_time_s``, ``step_time_s``, ``solver_status``, ``iterations``,
         ``nash_iterations``, ``nash_residual``, ``active_constraints``, ``qp_solved``,
-        ``fallback``, ``fallbacks``, ``step``. For the helicopter the inputs are named
+        ``fallback``, ``fallbacks``, ``step``, ``certified`` (0/1),
+        ``output_violation``. For the helicopter the inputs are named
         ``v_mp``/``v_my`` and the outputs ``theta``/``psi``.
         """
         out: dict[str, float | int | str] = {
@@ -101,6 +114,8 @@ class EpsacDiagnostics:
                 "fallback": self.fallback,
                 "fallbacks": int(self.fallbacks),
                 "step": int(self.step),
+                "certified": int(self.certified),
+                "output_violation": float(self.output_violation),
             }
         )
         return out

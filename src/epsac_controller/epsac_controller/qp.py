@@ -1,29 +1,46 @@
-"""A quadratic programme with fixed matrices, solved by OSQP with vector updates.
+"""A quadratic programme with fixed matrices: certified active sets, then OSQP.
 
 The QP (12) of constrained EPSAC, written in OSQP's form
 
     minimise ½ xᵀ P x + qᵀ x   subject to   l ≤ A x ≤ u,
 
-has ``P`` and ``A`` fixed by the configuration (model, horizons, weights) while ``q``,
-``l`` and ``u`` change every sample. :class:`FixedQp` sets OSQP up once (one KKT
-factorisation), then per solve only updates the vectors and warm-starts from the last
-solution; a configuration change builds a new :class:`FixedQp`.
+has ``P ≻ 0`` and ``A`` fixed by the configuration (model, horizons, weights) while
+``q``, ``l`` and ``u`` change every sample. :class:`FixedQp` sets OSQP up once (one KKT
+factorisation) and keeps it; a configuration change builds a new :class:`FixedQp`.
+:meth:`FixedQp.solve` returns, in this order:
 
-Before calling OSQP, :meth:`FixedQp.solve` checks whether the unconstrained minimiser
-``−P⁻¹q`` (one precomputed matrix product) satisfies the constraints: if it does, it is
-the QP's exact solution (the problem is convex), and OSQP is not called. This also keeps
-OSQP 1.x from printing "Polishing not needed" on every interior solve (osqp/osqp#785:
-that message ignores ``verbose=False``).
+1. ``"interior"``: the unconstrained minimiser ``−P⁻¹q`` when it is feasible (the problem
+   is convex, so it is the solution);
+2. ``"certified"``: the solution on the active set of the previous solve, or on the set
+   a few primal-dual active-set steps reach from the rows the unconstrained minimiser
+   violates, when it carries the KKT certificate of
+   :class:`~epsac_controller.active_set.KktActiveSet` (feasible, multipliers of the
+   right signs, stationary): provably the QP's solution, and OSQP is not called;
+3. ``"solved"``: OSQP's answer (vectors updated, warm-started in ``x`` and ``y`` from
+   the last solution), made exact on the active set OSQP identifies when that set
+   carries the certificate (``QpResult.certified``). OSQP's own polishing is off: this
+   step does the same job and proves its result.
+
+OSQP settings, and why (the cause of the multi-millisecond steps of the first version):
+OSQP 1.x also stops on the duality gap (``check_dualgap``, on by default), which for
+these problems — Hessians of ~1e-4 in absolute terms — keeps ADMM running for thousands
+of iterations at tight tolerances even for two variables. The exact answer comes from
+step 3's certified active set, so ADMM only has to identify that set: the duality-gap
+test is off and ``eps`` (``EpsacConfig.qp_eps``) is moderate. The objective is divided
+by the mean of ``diag P`` (OSQP's tolerances are absolute; the minimiser is unchanged).
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
 from numpy.typing import NDArray
+
+from epsac_controller.active_set import Candidate, KktActiveSet
 
 __all__ = ["INFTY", "OSQP_STATUS", "FixedQp", "QpResult"]
 
@@ -44,9 +61,11 @@ OSQP_STATUS: dict[int, str] = {
     11: "unsolved",
 }
 _SOLVED = 1
-_REFINABLE = (2, 7)  # solved inaccurate, max iterations reached
+_REFINABLE = (1, 2, 7)  # solved, solved inaccurate, max iterations: worth certifying
 #: OSQP_INFTY: bounds at or beyond it mean "none".
 INFTY = 1e30
+#: Active-set refinements tried from a guess (each one small linear solve).
+ACTIVE_SET_TRIES = 4
 
 
 @dataclass(frozen=True)
@@ -54,22 +73,34 @@ class QpResult:
     """Outcome of one :meth:`FixedQp.solve`.
 
     Attributes:
-        x: The minimiser (the unconstrained one when ``status == "interior"``).
-        ok: Whether ``x`` is a solution to the stated tolerance.
-        status: ``"interior"`` (unconstrained minimiser feasible, OSQP not called) or
-            an OSQP status name (:data:`OSQP_STATUS`).
+        x: The minimiser.
+        ok: Whether ``x`` is a solution (certified, or OSQP solved to its tolerance).
+        status: ``"interior"``, ``"certified"``, ``"solved"`` or another OSQP status
+            name (:data:`OSQP_STATUS`), see the module docstring.
         iterations: OSQP's ADMM iterations (0 when not called).
-        active: Number of constraint rows at a bound (within the tolerance); ``-1``
-            when not counted (:meth:`FixedQp.count_active`).
         called_solver: Whether OSQP ran.
+        certified: Whether ``x`` carries the KKT certificate (exact up to rounding).
+        active_set_tries: Active-set linear solves done.
+        candidate: The certified active-set solution (``None`` for ``"interior"`` and
+            uncertified results).
     """
 
     x: FloatArray
     ok: bool
     status: str
     iterations: int
-    active: int
     called_solver: bool
+    certified: bool
+    active_set_tries: int
+    candidate: Candidate | None = None
+
+    @property
+    def residual(self) -> float:
+        """KKT residual of ``x`` in units of ``x``: 0 for ``"interior"``, rounding when
+        certified, ``nan`` otherwise (computed when read)."""
+        if self.candidate is not None:
+            return self.candidate.residual
+        return 0.0 if self.status == "interior" else float("nan")
 
 
 class FixedQp:
@@ -80,25 +111,38 @@ class FixedQp:
         A: Constraint matrix (dense, ``m × n``).
         eps: OSQP's ``eps_abs`` and ``eps_rel``.
         max_iter: OSQP's iteration limit.
+        scale: The objective is divided by it for OSQP (default: mean of ``diag P``).
+        slack: Indices of slack variables (soft constraints), for
+            :meth:`feasible_point`.
     """
 
-    def __init__(self, P: FloatArray, A: FloatArray, eps: float, max_iter: int) -> None:
+    def __init__(
+        self,
+        P: FloatArray,
+        A: FloatArray,
+        eps: float,
+        max_iter: int,
+        scale: float | None = None,
+        slack: Sequence[int] = (),
+    ) -> None:
         P = np.asarray(P, dtype=float)
         A = np.asarray(A, dtype=float)
         n = P.shape[0]
         self.n = n
         self.m = A.shape[0]
         self.A = A
+        self.P = P
         self.eps = float(eps)
-        # −P⁻¹, for the interior check (P is small: n = Σ Nu_j)
-        self._neg_p_inv = -np.linalg.inv(P)
-        self._p = P
-        self._q_last = np.zeros(n)
-        # EPSAC's Hessians are small in absolute terms (GᵀG ~ 1e-4 at the paper's
-        # tuning); OSQP's absolute tolerances and polishing regularisation are not
-        # scale-free, so the objective is divided by the mean of diag(P) (the minimiser
-        # is unchanged; ``q`` is divided likewise at each solve).
-        self._sigma = float(np.mean(np.diag(P)))
+        self.slack = [int(k) for k in slack]
+        p_inv = np.linalg.inv(P)
+        self._neg_p_inv = -p_inv
+        self.kkt = KktActiveSet(P, A, A, p_inv)
+        #: Whether steps 2 of the module docstring run (tests and benchmarks turn it off).
+        self.use_active_set = True
+        self.max_active_set_tries = ACTIVE_SET_TRIES
+        self._sigma = float(np.mean(np.diag(P))) if scale is None else float(scale)
+        self._last: Candidate | None = None  # the last certified solution
+        self._warm: tuple[FloatArray, FloatArray] | None = None  # OSQP's last (x, y)
         self._solver = osqp.OSQP()
         self._solver.setup(
             sp.triu(sp.csc_matrix(P / self._sigma), format="csc"),
@@ -112,8 +156,8 @@ class FixedQp:
             eps_prim_inf=1e-6,
             eps_dual_inf=1e-6,
             max_iter=int(max_iter),
-            polishing=True,
-            polish_refine_iter=5,
+            polishing=False,
+            check_dualgap=False,
             check_termination=5,
             warm_starting=True,
         )
@@ -122,43 +166,14 @@ class FixedQp:
         # object it wraps exposes the same fields.
         self._ext = getattr(self._solver, "_solver", None)
 
+    def forget(self) -> None:
+        """Drop the remembered active set and warm start (runs are reproducible)."""
+        self._last = None
+        self._warm = None
+
     def unconstrained(self, q: FloatArray) -> FloatArray:
         """The unconstrained minimiser ``−P⁻¹q``."""
         return self._neg_p_inv @ q
-
-    def _refine(
-        self, x: FloatArray, y: FloatArray, lower: FloatArray, upper: FloatArray
-    ) -> tuple[FloatArray, bool]:
-        """Exact solution on OSQP's active set when OSQP's own polishing did not succeed.
-
-        Rows with a nonzero dual (``y > 0``: upper bound, ``y < 0``: lower) are taken as
-        active, the equality-constrained KKT system is solved, and the result is kept if
-        it is feasible with multipliers of the right sign (a certificate of optimality);
-        otherwise OSQP's ``x`` stands. Returns ``(x, certified)``. ADMM's residual
-        tolerance does not bound the error of ``x`` on ill-conditioned ``P``; this does.
-        """
-        scale = 1e-7 * (1.0 + np.max(np.abs(y), initial=0.0))
-        up = y > scale
-        lo = y < -scale
-        act = np.flatnonzero(up | lo)
-        n = self.n
-        kkt = np.zeros((n + act.size, n + act.size))
-        kkt[:n, :n] = self._p
-        kkt[:n, n:] = self.A[act].T
-        kkt[n:, :n] = self.A[act]
-        rhs = np.concatenate([-self._q_last, np.where(up[act], upper[act], lower[act])])
-        try:
-            sol = np.linalg.solve(kkt, rhs)
-        except np.linalg.LinAlgError:
-            return x, False
-        x_new, mu = sol[:n], sol[n:]
-        ax = self.A @ x_new
-        tol = 1e-9 * (1.0 + np.abs(ax))
-        if np.any(ax < lower - tol) or np.any(ax > upper + tol):
-            return x, False
-        if np.any(mu[up[act]] < -1e-12) or np.any(mu[lo[act]] > 1e-12):
-            return x, False
-        return x_new, True
 
     def count_active(self, x: FloatArray, lower: FloatArray, upper: FloatArray) -> int:
         """Constraint rows of ``A x`` within the tolerance of a finite bound."""
@@ -167,45 +182,224 @@ class FixedQp:
         hit = (np.abs(ax - lower) <= tol) | (np.abs(ax - upper) <= tol)
         return int(np.count_nonzero(hit))
 
-    def solve(self, q: FloatArray, lower: FloatArray, upper: FloatArray) -> QpResult:
+    def solve(
+        self,
+        q: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        *,
+        x_free: FloatArray | None = None,
+    ) -> QpResult:
         """Solve with the given vectors (bounds beyond ``±1e30`` mean "none").
 
-        Returns the unconstrained minimiser without calling OSQP when it is feasible.
+        Args:
+            q, lower, upper: The vectors of this solve.
+            x_free: The unconstrained minimiser when the caller has it (saves a
+                product); computed otherwise.
         """
-        x0 = self._neg_p_inv @ q
+        x0 = self._neg_p_inv @ q if x_free is None else x_free
         ax = self.A @ x0
-        if np.all(ax >= lower) and np.all(ax <= upper):
-            return QpResult(x0, True, "interior", 0, 0, False)
-        return self.solve_osqp(q, lower, upper)
+        viol_lo, viol_hi = ax < lower, ax > upper
+        if not (viol_lo.any() or viol_hi.any()):
+            return QpResult(x0, True, "interior", 0, False, True, 0)
+        return self.solve_constrained(q, lower, upper, viol_lo, viol_hi)
 
-    def solve_osqp(self, q: FloatArray, lower: FloatArray, upper: FloatArray) -> QpResult:
-        """Solve with OSQP (vectors updated, warm start from the last solution).
+    def solve_constrained(
+        self,
+        q: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        guess_lower: NDArray[np.bool_] | None = None,
+        guess_upper: NDArray[np.bool_] | None = None,
+    ) -> QpResult:
+        """Steps 2-3 of the module docstring (the caller knows step 1 does not apply).
 
-        Bounds beyond ``±1e30`` (OSQP_INFTY) mean "none". ``active`` is left at ``-1``
-        (count it with :meth:`count_active` when needed: it is not on the control path).
+        ``guess_lower``/``guess_upper``: rows the unconstrained minimiser violates (the
+        starting guess of the active-set steps; none when not given).
         """
-        self._q_last = q
+        b = -q
+        tries = 0
+        if self.use_active_set:
+            if self._last is not None:
+                cand = self.kkt.certify_set(self._last._set, b, lower, upper)
+                tries = 1
+                if cand.certified:
+                    return self._accept(cand, "certified", 0, False, tries)
+                if cand._set.kkt is not None:  # active-set steps from the last set
+                    found, k = self.kkt.refine(
+                        b, lower, upper, *self.kkt.next_guess(cand, lower, upper),
+                        self.max_active_set_tries,
+                    )
+                    tries += k
+                    if found is not None:
+                        return self._accept(found, "certified", 0, False, tries)
+            elif guess_lower is not None and guess_upper is not None:
+                cand, k = self.kkt.refine(
+                    b, lower, upper, guess_lower, guess_upper, self.max_active_set_tries
+                )
+                tries += k
+                if cand is not None:
+                    return self._accept(cand, "certified", 0, False, tries)
+        return self._solve_osqp(q, lower, upper, tries)
+
+    def _accept(
+        self, cand: Candidate, status: str, iterations: int, called: bool, tries: int
+    ) -> QpResult:
+        self.kkt.prepare(cand._set)
+        self._last = cand
+        self._warm = None  # taken from the candidate when OSQP next runs
+        return QpResult(cand.x, True, status, iterations, called, True, tries, cand)
+
+    def _warm_start(self) -> tuple[FloatArray, FloatArray] | None:
+        if self._warm is None and self._last is not None:
+            self._warm = (self._last.x, self._last.mu / self._sigma)
+        return self._warm
+
+    def _solve_osqp(
+        self, q: FloatArray, lower: FloatArray, upper: FloatArray, tries: int
+    ) -> QpResult:
+        """OSQP, warm-started, then made exact (see the module docstring, step 3).
+
+        The active set OSQP identifies is certified (with a few active-set steps) when it
+        can be. OSQP's ADMM converges slowly where many nearly parallel rows meet — the
+        output bounds over a horizon — so when that fails, a primal active-set method
+        (Nocedal & Wright, Algorithm 16.3: finite for strictly convex QPs) continues from
+        the feasible point nearest OSQP's iterate, and its end point is certified.
+        """
+        status_val, iterations, x, y = self._osqp(q, lower, upper, self._warm_start())
+        if status_val in _REFINABLE and np.isfinite(x).all():
+            at_lower, at_upper = self.kkt.guess(x, y, lower, upper)
+            cand, k = self.kkt.refine(
+                -q, lower, upper, at_lower, at_upper, self.max_active_set_tries
+            )
+            tries += k
+            if cand is None:
+                cand, k = self._primal_active_set(q, lower, upper, x)
+                tries += k
+            if cand is not None:
+                return self._accept(cand, "solved", iterations, True, tries)
+        ok = status_val == _SOLVED
+        status = OSQP_STATUS.get(status_val, f"osqp_{status_val}")
+        if ok:
+            self._last, self._warm = None, (x, y)
+        return QpResult(x, ok, status, iterations, True, False, tries)
+
+    def feasible_point(self, lower: FloatArray, upper: FloatArray) -> FloatArray | None:
+        """A point meeting every row: zero moves, each slack just large enough.
+
+        ``None`` when zero moves violate a row without slack (the last input outside
+        its range, or a problem without slacks whose bounds exclude zero).
+        """
+        x = np.zeros(self.n)
+        for k in self.slack:
+            col = self.A[:, k]
+            rows = np.flatnonzero(col)
+            c = col[rows]
+            # c s ≥ l and c s ≤ u, other variables at zero: the smallest s ≥ 0 for both
+            need = np.where(c > 0.0, lower[rows] / c, upper[rows] / c)
+            x[k] = max(0.0, float(np.max(need, initial=0.0)))
+        ax = self.A @ x
+        tol = 1e-12 * (1.0 + np.abs(ax))
+        if np.any(ax < lower - tol) or np.any(ax > upper + tol):
+            return None
+        return x
+
+    def _primal_active_set(
+        self, q: FloatArray, lower: FloatArray, upper: FloatArray, x_hint: FloatArray
+    ) -> tuple[Candidate | None, int]:
+        """Primal active-set method from the feasible point nearest ``x_hint`` on the
+        segment from :meth:`feasible_point`; ``(certified candidate or None, solves)``."""
+        x_feas = self.feasible_point(lower, upper)
+        if x_feas is None:
+            return None, 0
+        A = self.A
+        x = x_feas + self._step_to_boundary(x_feas, x_hint - x_feas, lower, upper)[0] * (
+            x_hint - x_feas
+        )
+        ax = A @ x
+        near = 1e-9 * (1.0 + np.abs(ax))
+        at_lower = ax - lower <= near
+        at_upper = (upper - ax <= near) & ~at_lower
+        # a working set of at most n rows (the first ones; more cannot be independent)
+        extra = np.flatnonzero(at_lower | at_upper)[self.n :]
+        at_lower[extra] = at_upper[extra] = False
+        b = -q
+        for k in range(1, 4 * (self.n + self.m) + 1):
+            entry = self.kkt._entry(at_lower, at_upper)
+            cand = self.kkt.certify_set(entry, b, lower, upper)
+            if cand.certified:
+                return cand, k
+            if entry.kkt is None:
+                return None, k
+            p = cand.x - x
+            t, block, block_upper = self._step_to_boundary(x, p, lower, upper, at_lower | at_upper)
+            if t < 1.0:  # blocked: move to the boundary, the blocking row joins
+                x = x + t * p
+                at_lower, at_upper = at_lower.copy(), at_upper.copy()
+                at_upper[block], at_lower[block] = block_upper, not block_upper
+                continue
+            # at the working set's minimiser (feasible, not certified): the row whose
+            # multiplier has the most wrong sign leaves
+            x = cand.x
+            mu = cand.mu
+            wrong = np.where(at_upper, -mu, 0.0) + np.where(at_lower, mu, 0.0)
+            r = int(np.argmax(wrong))
+            if wrong[r] <= 0.0:
+                return None, k
+            at_lower, at_upper = at_lower.copy(), at_upper.copy()
+            at_lower[r] = at_upper[r] = False
+        return None, 4 * (self.n + self.m)
+
+    def _step_to_boundary(
+        self,
+        x: FloatArray,
+        p: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        working: NDArray[np.bool_] | None = None,
+    ) -> tuple[float, int, bool]:
+        """Largest ``t ≤ 1`` with ``x + t p`` feasible (rows outside ``working``), and
+        the blocking row and side (``-1`` when not blocked)."""
+        ax, ap = self.A @ x, self.A @ p
+        tiny = 1e-15 * (1.0 + np.abs(ax))
+        free = np.ones(self.m, dtype=bool) if working is None else ~working
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_lo = np.where(free & (ap < -tiny), (lower - ax) / ap, np.inf)
+            t_hi = np.where(free & (ap > tiny), (upper - ax) / ap, np.inf)
+        t_lo = np.maximum(t_lo, 0.0)
+        t_hi = np.maximum(t_hi, 0.0)
+        i_lo, i_hi = int(np.argmin(t_lo)), int(np.argmin(t_hi))
+        if min(t_lo[i_lo], t_hi[i_hi]) >= 1.0:
+            return 1.0, -1, False
+        if t_hi[i_hi] < t_lo[i_lo]:
+            return float(t_hi[i_hi]), i_hi, True
+        return float(t_lo[i_lo]), i_lo, False
+
+    def _osqp(
+        self,
+        q: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        warm: tuple[FloatArray, FloatArray] | None,
+    ) -> tuple[int, int, FloatArray, FloatArray]:
+        """One OSQP solve: ``(status value, iterations, x, y)``."""
         if self._ext is not None:
             ext = self._ext
             ext.update_data_vec(q=q / self._sigma, l=lower, u=upper)
+            if warm is not None:
+                ext.warm_start(warm[0], warm[1])
             ext.solve()
             info = ext.info
-            status_val = info.status_val
-            iterations = info.iter
-            x = np.array(ext.solution.x)
-            if status_val == _SOLVED and info.status_polish != 1:
-                x, _ = self._refine(x, np.array(ext.solution.y), lower, upper)
-            elif status_val in _REFINABLE:
-                # an iterate that ran out of iterations is kept only if certified optimal
-                x, certified = self._refine(x, np.array(ext.solution.y), lower, upper)
-                if certified:
-                    status_val = _SOLVED
-        else:  # pragma: no cover - only without the extension attribute
-            self._solver.update(q=q / self._sigma, l=lower, u=upper)
-            res = self._solver.solve(raise_error=False)
-            status_val = res.info.status_val
-            iterations = res.info.iter
-            x = np.array(res.x, dtype=float)
-        ok = status_val == _SOLVED
-        status = "solved" if ok else OSQP_STATUS.get(int(status_val), f"osqp_{status_val}")
-        return QpResult(x, ok, status, int(iterations), -1, True)
+            return (
+                int(info.status_val),
+                int(info.iter),
+                np.array(ext.solution.x),
+                np.array(ext.solution.y),
+            )
+        # pragma: no cover - only without the extension attribute
+        self._solver.update(q=q / self._sigma, l=lower, u=upper)
+        if warm is not None:
+            self._solver.warm_start(x=warm[0], y=warm[1])
+        res = self._solver.solve(raise_error=False)
+        x = np.array(res.x, dtype=float)
+        return int(res.info.status_val), int(res.info.iter), x, np.array(res.y, dtype=float)
