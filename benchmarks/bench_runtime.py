@@ -11,9 +11,11 @@ free port:
 * ping-pong: a 100 Hz loop; the other process echoes every message back; round trip.
 
 "ours" is the node runtime end to end (rclpy-style message, CDR via rosbags, attachment,
-executor hop to the spinning thread, deserialisation, user callback). "raw" is Zenoh
-put/subscribe of a payload of the same size with a direct callback (``indirect=False``,
-the fastest Python delivery) -- the floor we add to. The first 5% of each round are warm-up
+deserialisation, hop to the spinning thread, user callback). "raw" is Zenoh put/subscribe
+of a payload of the same size with a direct callback on Zenoh's network thread
+(``Callback(indirect=False)``, the fastest Python delivery, the floor we add to);
+"raw-cb" the same with zenoh-python's default callback (run by its dispatch thread, what
+``declare_subscriber(key, callback)`` gives). The first 5% of each round are warm-up
 and dropped. Targets on the development machine: ping-pong p99 <= 2 ms at 100 Hz, and
 ours <= 2x raw in median. The machine is shared: compare the ratios of one run.
 """
@@ -110,7 +112,7 @@ def child_ours(mode: str, count: int) -> None:
     rt.shutdown()
 
 
-def child_raw(mode: str, count: int) -> None:
+def child_raw(mode: str, count: int, indirect: bool = False) -> None:
     import zenoh
 
     session = _raw_session()
@@ -123,7 +125,7 @@ def child_raw(mode: str, count: int) -> None:
             if len(latencies) >= count:
                 done.set()
         sub = session.declare_subscriber("bench/raw/oneway",
-                                         zenoh.handlers.Callback(on_sample, indirect=False))
+                                         zenoh.handlers.Callback(on_sample, indirect=indirect))
     else:
         pong = session.declare_publisher("bench/raw/pong")
 
@@ -133,7 +135,7 @@ def child_raw(mode: str, count: int) -> None:
             if len(latencies) >= count:
                 done.set()
         sub = session.declare_subscriber("bench/raw/ping",
-                                         zenoh.handlers.Callback(on_ping, indirect=False))
+                                         zenoh.handlers.Callback(on_ping, indirect=indirect))
     print("ready", flush=True)
     done.wait(count / 50 + 30)
     print(json.dumps(latencies if mode == "oneway" else []), flush=True)
@@ -202,10 +204,11 @@ def run_ours(mode: str, count: int, rate: float, env: dict[str, str]) -> list[in
     return result
 
 
-def run_raw(mode: str, count: int, rate: float, env: dict[str, str]) -> list[int]:
+def run_raw(mode: str, count: int, rate: float, env: dict[str, str],
+            indirect: bool = False) -> list[int]:
     import zenoh
 
-    child = _spawn_child("raw", mode, count, env)
+    child = _spawn_child("rawcb" if indirect else "raw", mode, count, env)
     session = _raw_session()
     rtts: list[int] = []
     key = "bench/raw/oneway" if mode == "oneway" else "bench/raw/ping"
@@ -214,7 +217,7 @@ def run_raw(mode: str, count: int, rate: float, env: dict[str, str]) -> list[int
     if mode == "pingpong":
         sub = session.declare_subscriber("bench/raw/pong", zenoh.handlers.Callback(
             lambda s: rtts.append(time.monotonic_ns() - struct.unpack_from(
-                "<q", s.payload.to_bytes())[0]), indirect=False))
+                "<q", s.payload.to_bytes())[0]), indirect=indirect))
     deadline = time.monotonic() + 10
     while not pub.matching_status.matching and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -265,7 +268,10 @@ def main() -> int:
     args = parser.parse_args()
     if args.child:
         layer, mode = args.child
-        (child_ours if layer == "ours" else child_raw)(mode, args.count)
+        if layer == "ours":
+            child_ours(mode, args.count)
+        else:
+            child_raw(mode, args.count, indirect=layer == "rawcb")
         return 0
 
     import zenoh
@@ -286,12 +292,14 @@ def main() -> int:
     per_round = max(20, args.count // args.rounds)
     warmup = max(1, per_round // 20)
     samples: dict[str, list[int]] = {f"{layer} {mode}": [] for mode in ("oneway", "pingpong")
-                                     for layer in ("raw", "ours")}
+                                     for layer in ("raw", "raw-cb", "ours")}
     try:
         # Interleaved rounds: raw and ours see the same (shared, noisy) machine.
         for _ in range(args.rounds):
             for mode in ("oneway", "pingpong"):
                 samples[f"raw {mode}"] += run_raw(mode, per_round, args.rate, env)[warmup:]
+                samples[f"raw-cb {mode}"] += run_raw(mode, per_round, args.rate, env,
+                                                     indirect=True)[warmup:]
                 samples[f"ours {mode}"] += run_ours(mode, per_round, args.rate, env)[warmup:]
     finally:
         rt.shutdown()
@@ -306,8 +314,10 @@ def main() -> int:
         print(f"{name:<18}{r['n']:>6}{r['median_ms']:>12.3f}{r['p99_ms']:>10.3f}"
               f"{r['max_ms']:>10.3f}")
     for mode in ("oneway", "pingpong"):
-        ratio = results[f"ours {mode}"]["median_ms"] / results[f"raw {mode}"]["median_ms"]
-        print(f"ratio ours/raw median, {mode}: {ratio:.2f}x (target <= 2x)")
+        ours = results[f"ours {mode}"]["median_ms"]
+        print(f"ratio ours/raw median, {mode}: {ours / results[f'raw {mode}']['median_ms']:.2f}x"
+              f" vs direct callbacks, {ours / results[f'raw-cb {mode}']['median_ms']:.2f}x vs "
+              "default (dispatch-thread) callbacks (target <= 2x)")
     p99 = results["ours pingpong"]["p99_ms"]
     print(f"ours ping-pong p99 round trip: {p99:.3f} ms (target <= 2 ms): "
           f"{'met' if p99 <= 2.0 else 'NOT met'}")

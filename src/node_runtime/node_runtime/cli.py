@@ -63,7 +63,6 @@ class _Cli:
 
         self.context = Context()
         self.context.init(["ros2z"], install_signal_handlers=False)
-        os.environ.setdefault("ZENOH_ROUTER_CHECK_ATTEMPTS", "1")
         self.node = Node(f"_ros2z_{os.getpid()}", context=self.context,
                          start_parameter_services=False, use_global_arguments=False,
                          enable_rosout=False)

@@ -78,6 +78,16 @@ def test_malformed_qos_chunks_are_refused(bad: str) -> None:
         qos_from_keyexpr(bad)
 
 
+def test_qos_profiles_are_checked_like_rclpy() -> None:
+    with pytest.raises(ValueError, match="depth"):
+        QoSProfile()                                    # keep-last needs a depth
+    assert QoSProfile(history=HistoryPolicy.KEEP_ALL).depth == 0
+    with pytest.raises(ValueError):
+        QoSProfile(depth=-1)
+    with pytest.raises(ValueError):
+        QoSProfile(depth=1, reliability=7)
+
+
 # -- liveliness tokens (design doc, "Graph Cache") -----------------------------------------
 
 ZID = "aac3178e146ba6f1fc6e6a4085e77f21"

@@ -89,12 +89,13 @@ def _duration_pair(value: Duration | None) -> tuple[int, int]:
 class QoSProfile:
     """A QoS profile with rclpy's constructor and defaults.
 
-    ``QoSProfile(depth=10)`` is reliable, volatile, keep-last, like rclpy's. A bare integer
-    given to ``create_publisher``/``create_subscription`` means ``QoSProfile(depth=n)``.
+    ``QoSProfile(depth=10)`` is reliable, volatile, keep-last, like rclpy's; as in rclpy a
+    keep-last profile needs a depth. A bare integer given to
+    ``create_publisher``/``create_subscription`` means ``QoSProfile(depth=n)``.
     """
 
     history: HistoryPolicy = HistoryPolicy.KEEP_LAST
-    depth: int = 10
+    depth: int | None = None
     reliability: ReliabilityPolicy = ReliabilityPolicy.RELIABLE
     durability: DurabilityPolicy = DurabilityPolicy.VOLATILE
     deadline: Duration | None = None
@@ -105,6 +106,10 @@ class QoSProfile:
 
     def __post_init__(self) -> None:
         self.history = HistoryPolicy(self.history)
+        if self.depth is None:
+            if self.history == HistoryPolicy.KEEP_LAST:
+                raise ValueError("QoSProfile needs a depth (or history=KEEP_ALL), as in rclpy")
+            self.depth = 0
         self.reliability = ReliabilityPolicy(self.reliability)
         self.durability = DurabilityPolicy(self.durability)
         self.liveliness = LivelinessPolicy(self.liveliness)
