@@ -17,7 +17,9 @@ Every player's problem is a strictly convex QP, so these conditions are necessar
 sufficient: a point that satisfies them *is* the QP's minimiser, or an equilibrium. For a
 guessed active set ``A`` (which rows hold at which bound) they are one linear system,
 solved by :meth:`KktActiveSet.certify`, which then checks the rest — primal feasibility
-and the multipliers' signs, each to ``1e-9`` relative to the magnitudes involved — and
+and the multipliers' signs, each to ``1e-9`` relative to the magnitudes involved (and
+``1e-9`` absolute for the rows, none for the multipliers: EPSAC's gradients are ~1e-9
+in its flattest directions) — and
 stationarity: explicitly, when the diagonally equilibrated KKT matrix of the set has a
 condition number above ``1e6``; below, the solve through the equilibrated inverse is
 accurate to about ``1e6·ε`` by construction. :meth:`KktActiveSet.refine` improves a
@@ -31,6 +33,8 @@ two matrix-vector products: the solution, and every feasibility and sign test at
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,8 +55,8 @@ class _Set:
     make later certificates cheap (:meth:`KktActiveSet.prepare`)."""
 
     __slots__ = (
-        "abs_top", "act", "at_lower", "at_upper", "check", "kkt", "kkt_top", "prepared",
-        "rhs_index", "sign", "solve", "tests",
+        "abs_top", "act", "at_lower", "at_upper", "check", "floor", "kkt", "kkt_top",
+        "prepared", "rhs_index", "sign", "solve", "tests",
     )
 
     def __init__(self, at_lower: BoolArray, at_upper: BoolArray) -> None:
@@ -64,7 +68,8 @@ class _Set:
         self.rhs_index: NDArray[np.intp] | None = None  # [b; bounds of A] = v[rhs_index]
         self.sign: FloatArray | None = None  # +1 for rows at their upper bound, −1 lower
         self.solve: FloatArray | None = None  # v = [b; l; u] -> [x; μ_A]
-        self.tests: FloatArray | None = None  # [v; |v|] -> tests (>= 0 when they hold)
+        self.tests: FloatArray | None = None  # [v; |v|] -> tests (+ floor >= 0: they hold)
+        self.floor: FloatArray | None = None
         self.check = True  # stationarity checked explicitly (until shown well-conditioned)
         self.prepared = False
 
@@ -152,8 +157,11 @@ class KktActiveSet:
         self._cache: dict[bytes, _Set] = {}
         self._cache_size = int(cache_size)
         self._col_scale = 1.0 / np.sqrt(np.abs(np.diag(self.M)))
-        norms = np.linalg.norm(self.B * self._col_scale, axis=1)
+        scaled_rows = np.abs(self.B * self._col_scale)
+        norms = np.sqrt((scaled_rows**2).sum(axis=1))
         self._row_norm = np.where(norms > 0.0, norms, 1.0)
+        biggest = scaled_rows.max(axis=1) if self.m else np.ones(0)
+        self._row_norm_inf = np.where(biggest > 0.0, biggest, 1.0)
 
     # ------------------------------------------------------------------ per active set
     def _entry(self, at_lower: BoolArray, at_upper: BoolArray) -> _Set:
@@ -187,8 +195,9 @@ class KktActiveSet:
         """Precompute the fast certificate of a set (after it has been certified once).
 
         ``solve`` maps ``v = [b; l; u]`` to ``[x; μ_A]``; ``tests`` maps ``[v; |v|]`` to
-        every feasibility and sign test plus its tolerance (``1e-9`` relative to the
-        magnitudes of the terms it sums; a test passes above ``−1e-9``). The inverse is
+        every feasibility and sign test plus its tolerance: ``1e-9`` relative to the
+        magnitudes of the terms it sums, plus ``1e-9`` absolute for the rows (V, rad;
+        none for the multipliers, whose scale is the gradient's). The inverse is
         taken of the diagonally equilibrated KKT matrix; when its condition number is
         above :data:`WELL_CONDITIONED`, the set stays on the explicit path
         (:meth:`_solve_checked`), where stationarity is tested too.
@@ -199,33 +208,72 @@ class KktActiveSet:
         n, m, act = self.n, self.m, entry.act
         k = act.size
         kkt = entry.kkt
-        d = np.concatenate([self._col_scale, np.ones(k)])
+        d = np.ones(n + k)
+        d[:n] = self._col_scale
         if k:
-            rows = np.abs(kkt[n:, :n] * self._col_scale).max(axis=1)
-            d[n:] = 1.0 / np.where(rows > 0.0, rows, 1.0)
+            d[n:] = 1.0 / self._row_norm_inf[act]
         scaled = d[:, None] * kkt * d[None, :]
-        if np.linalg.cond(scaled) > WELL_CONDITIONED:
-            return  # stays on the explicit path
         try:
-            inv = d[:, None] * np.linalg.inv(scaled) * d[None, :]
+            inv_scaled = np.linalg.inv(scaled)
         except np.linalg.LinAlgError:
             return
+        # condition number in the 1-norm, from the inverse at hand
+        cond = np.abs(scaled).sum(axis=0).max() * np.abs(inv_scaled).sum(axis=0).max()
+        if not cond <= WELL_CONDITIONED:
+            return  # stays on the explicit path
+        inv = d[:, None] * inv_scaled * d[None, :]
         entry.check = False
-        S = np.zeros((n + k, n + 2 * m))
-        S[:n, :n] = np.eye(n)
-        S[np.arange(n, n + k), n + act + m * entry.at_upper[act]] = 1.0
-        solve = inv @ S
+        # solve = inv @ S, S selecting [b; the active rows' bounds] from v = [b; l; u]
+        solve = np.zeros((n + k, n + 2 * m))
+        solve[:, :n] = inv[:, :n]
+        solve[:, n + act + m * entry.at_upper[act]] = inv[:, n:]
         bx = self.B @ solve[:n]
-        eye = np.eye(m)
-        zero_b = np.zeros((m, n))
-        sel_l = np.hstack([zero_b, eye, np.zeros((m, m))])
-        sel_u = np.hstack([zero_b, np.zeros((m, m)), eye])
-        sign = np.where(entry.at_upper[act], 1.0, -1.0)[:, None]
-        tests = np.vstack([bx - sel_l, sel_u - bx, sign * solve[n:]])
         terms = np.abs(self.B) @ np.abs(solve[:n])
-        magnitude = np.vstack([terms + sel_l, terms + sel_u, np.abs(solve[n:])])
-        entry.tests = np.hstack([tests, CERTIFICATE_TOL * magnitude])
+        tests = np.zeros((2 * m + k, 2 * (n + 2 * m)))
+        w = n + 2 * m  # the tolerance half starts here
+        rows = np.arange(m)
+        tests[:m, :w] = bx  # B x − l ≥ 0
+        tests[rows, n + rows] -= 1.0
+        tests[m : 2 * m, :w] = -bx  # u − B x ≥ 0
+        tests[m + rows, n + m + rows] += 1.0
+        tests[2 * m :, :w] = entry.sign[:, None] * solve[n:]  # μ signs
+        tests[:m, w:] = CERTIFICATE_TOL * terms
+        tests[rows, w + n + rows] += CERTIFICATE_TOL
+        tests[m : 2 * m, w:] = CERTIFICATE_TOL * terms
+        tests[m + rows, w + n + m + rows] += CERTIFICATE_TOL
+        # multipliers: relative to their terms only, no absolute floor (EPSAC's gradients
+        # are ~1e-9 in its flattest directions; a degenerate zero multiplier that rounds
+        # negative only costs one more active-set step)
+        tests[2 * m :, w:] = CERTIFICATE_TOL * np.abs(solve[n:])
+        entry.tests = tests
+        entry.floor = np.zeros(2 * m + k)
+        entry.floor[: 2 * m] = CERTIFICATE_TOL  # rows: an absolute 1e-9 in their units
         entry.solve = solve
+
+    def precompute(
+        self, can_lower: BoolArray, can_upper: BoolArray, limit: int = 64
+    ) -> int:
+        """Build and prepare every active set of at most ``n`` rows, when there are at
+        most ``limit`` of them (small problems, e.g. the paper's tuning: then no sample
+        pays for a first encounter). ``can_lower``/``can_upper``: which bound of each row
+        can be finite. Returns the number of sets prepared (0 when over the limit)."""
+        sets: list[tuple[BoolArray, BoolArray]] = []
+        for size in range(min(self.n, self.m) + 1):
+            for rows in itertools.combinations(range(self.m), size):
+                sides = [
+                    ([-1] if can_lower[r] else []) + ([1] if can_upper[r] else []) for r in rows
+                ]
+                for choice in itertools.product(*sides):
+                    at_lower = np.zeros(self.m, dtype=bool)
+                    at_upper = np.zeros(self.m, dtype=bool)
+                    for r, side in zip(rows, choice, strict=True):
+                        (at_upper if side > 0 else at_lower)[r] = True
+                    sets.append((at_lower, at_upper))
+                    if len(sets) > limit:
+                        return 0
+        for at_lower, at_upper in sets:
+            self.prepare(self._entry(at_lower, at_upper))
+        return len(sets)
 
     # ------------------------------------------------------------------ certificate
     def certify(
@@ -250,7 +298,7 @@ class KktActiveSet:
             ok, sol = self._solve_checked(entry, v, b)
             return Candidate(self, entry, sol, v, b, ok)
         sol = entry.solve @ v
-        ok = bool((entry.tests @ np.concatenate([v, np.abs(v)])).min() >= -CERTIFICATE_TOL)
+        ok = bool((entry.tests @ np.concatenate([v, np.abs(v)]) + entry.floor).min() >= 0.0)
         return Candidate(self, entry, sol, v, b, ok)
 
     def _solve_checked(
@@ -276,9 +324,10 @@ class KktActiveSet:
             return False, np.zeros(n + entry.act.size)
         Bx = self.B @ sol[:n]
         mu = entry.sign * sol[n:]
-        tests = np.concatenate([Bx - v[n : n + m], v[n + m :] - Bx, mu])
-        scale = np.concatenate([np.abs(Bx), np.abs(Bx), np.abs(mu)])
-        return bool((tests >= -CERTIFICATE_TOL * (1.0 + scale)).all()), sol
+        feasible = np.concatenate([Bx - v[n : n + m], v[n + m :] - Bx])
+        tol_rows = CERTIFICATE_TOL * (1.0 + np.concatenate([np.abs(Bx), np.abs(Bx)]))
+        ok = bool((feasible >= -tol_rows).all() and (mu >= 0.0).all())
+        return ok, sol
 
     def refine(
         self,

@@ -120,6 +120,11 @@ class ConstraintRows:
         y_hi = np.array([y_max[i] for i in range(n_y)])[self._row_output(rows)][self._out_row]
         self._out_lo = np.where(upper_side, -INFTY, np.clip(y_lo, -INFTY, INFTY))
         self._out_hi = np.where(upper_side, np.clip(y_hi, -INFTY, INFTY), INFTY)
+        #: Which bound of each row can be finite (the other is ±inf for every sample).
+        self.can_lower = self.kind != OUTPUT
+        self.can_lower[self.kind == OUTPUT] = ~upper_side
+        self.can_upper = self.kind != SLACK
+        self.can_upper[self.kind == OUTPUT] = upper_side
         #: Rows counted as active constraints (not the slacks' own bounds).
         self.countable = self.kind != SLACK
         #: Rows a first active-set guess holds at their lower bound: the slacks at zero.

@@ -204,6 +204,7 @@ class _Plan:
         self.qp = FixedQp(
             self.cons.hessian(H), self.cons.A, cfg.qp_eps, cfg.qp_max_iter, scale, slack
         )
+        self.qp.precompute(self.cons.can_lower, self.cons.can_upper)
         if cfg.strategy == "selfish":
             M, E = selfish_system(self.G, cfg.N1, cfg.N2, cfg.Nu, cfg.pairing, self.penalty)
             M_x, self.game_E, self.game_c, var_owner, row_owner = self.cons.game(
@@ -218,6 +219,7 @@ class _Plan:
                 M_x, self.cons.A, var_owner, row_owner, scales, cfg.qp_eps, cfg.qp_max_iter,
                 slack,
             )
+            self.game.precompute(self.cons.can_lower, self.cons.can_upper)
 
 
 #: Sentinels of ``_Record.active``: counted when the diagnostics are read.

@@ -143,6 +143,14 @@ class NashGame:
         self.max_active_set_iterations = 2 * m + 2
         self._last: Candidate | None = None
 
+    def precompute(self, can_lower: NDArray[np.bool_], can_upper: NDArray[np.bool_]) -> int:
+        """Prepare every active set of the game and of each player's QP up front when
+        there are few (:meth:`~epsac_controller.active_set.KktActiveSet.precompute`)."""
+        count = self.kkt.precompute(can_lower, can_upper)
+        for j, qp in self.qps.items():
+            count += qp.precompute(can_lower[self.rows[j]], can_upper[self.rows[j]])
+        return count
+
     def forget(self) -> None:
         """Drop the remembered active sets (after a reset: runs are reproducible)."""
         self._last = None

@@ -166,6 +166,11 @@ class FixedQp:
         # object it wraps exposes the same fields.
         self._ext = getattr(self._solver, "_solver", None)
 
+    def precompute(self, can_lower: NDArray[np.bool_], can_upper: NDArray[np.bool_]) -> int:
+        """Prepare every active set up front when there are few (see
+        :meth:`~epsac_controller.active_set.KktActiveSet.precompute`)."""
+        return self.kkt.precompute(can_lower, can_upper)
+
     def forget(self) -> None:
         """Drop the remembered active set and warm start (runs are reproducible)."""
         self._last = None

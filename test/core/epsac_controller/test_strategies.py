@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.optimize import lsq_linear
 
 from epsac_controller import EpsacConfig, EpsacController
 from epsac_controller.prediction import block_offsets, difference_matrix
@@ -318,38 +319,38 @@ def test_constrained_selfish_satisfies_every_players_kkt(config, qp_oracle):
 
 
 @pytest.mark.parametrize("strategy", ["solidary", "selfish"])
-def test_long_horizons_are_solved_exactly(strategy):
-    """N2 = 50, Nu = 5: the QP is ill-conditioned (cond(GᵀG) ~ 1e9, so moves a few volts
-    apart cost nearly the same); every answer still meets the first-order conditions,
-    checked independently by the scaled projected-gradient residual of each problem
-    (zero exactly at a box-constrained QP's minimiser; ADMM to 1e-6 leaves ~0.1-1 V)."""
+@pytest.mark.parametrize("seed", [20, 24])
+def test_long_horizons_are_solved_exactly(strategy, seed):
+    """N2 = 50, Nu = 5: the QP is ill-conditioned (cond(GᵀG) ~ 1e9, so moves volts apart
+    cost nearly the same and ADMM to 1e-6 can land volts away). Every answer equals the
+    exact solution of an independent method, SciPy's bounded-variable least squares
+    (BVLS, an active-set method) on ``min ‖(R − Ȳ) − G U‖²`` within the input ranges —
+    for selfish, on every player's problem given the others' moves."""
     cfg = EpsacConfig(strategy=strategy, constraints="constrained", N2=50, Nu=5)
     ctrl = EpsacController(cfg)
     G = ctrl.prediction_matrix
     cols = block_offsets([5, 5])
     rows = block_offsets([50, 50])
-    rng = np.random.default_rng(18)
+    rng = np.random.default_rng(seed)
     worst = 0.0
     n_active = 0
-    for u_last, _, error, U in _closed_loop_steps(ctrl, rng, 150):
+    for u_last, _, error, U in _closed_loop_steps(ctrl, rng, 200, change_every=50):
         d = ctrl.diagnostics
         assert d.fallback == "" and d.certified, (d.solver_status, d.fallback)
-        n_active += d.solver_status not in ("interior",)
+        n_active += d.solver_status != "interior"
         lo = np.concatenate([np.full(5, cfg.u_min[j] - u_last[j]) for j in range(2)])
         hi = np.concatenate([np.full(5, cfg.u_max[j] - u_last[j]) for j in range(2)])
         if strategy == "solidary":
-            problems = [(G.T @ G, -G.T @ error, slice(0, 10))]
+            problems = [(G, error, slice(0, 10))]
         else:
             problems = []
             for i, j in enumerate(cfg.pairing):
-                G_ij = G[rows[i], cols[j]]
-                others = G[rows[i], :] @ U - G_ij @ U[cols[j]]
-                problems.append((G_ij.T @ G_ij, -G_ij.T @ (error[rows[i]] - others), cols[j]))
-        for P, q, c in problems:
-            x = U[c]
-            grad = P @ x + q
-            residual = x - np.clip(x - grad / np.diag(P), lo[c], hi[c])
-            worst = max(worst, float(np.max(np.abs(residual))))
+                others = G[rows[i], :] @ U - G[rows[i], cols[j]] @ U[cols[j]]
+                problems.append((G[rows[i], cols[j]], error[rows[i]] - others, cols[j]))
+        for A, target, c in problems:
+            ref = lsq_linear(A, target, bounds=(lo[c], hi[c]), method="bvls", tol=1e-15,
+                             lsq_solver="exact")
+            worst = max(worst, float(np.max(np.abs(U[c] - ref.x))))
     assert n_active >= 50
     assert worst < 1e-6, worst
 
