@@ -275,3 +275,11 @@ def test_parameter_services_list_describe_types(context, spin) -> None:
     assert result[0].successful and not result[1].successful
     assert "not declared" in result[1].reason
     assert node.get_parameter("ctrl.gain").value == 0.5
+
+
+def test_the_shipped_demo_parameter_file_matches_the_demo_nodes(repo_root: Path) -> None:
+    entries = dict(load_parameter_file(repo_root / "src/node_runtime/config/demo.yaml"))
+    assert entries["/talker"] == {"period": 0.5}
+    assert entries["/param_demo"] == {"gain": 1.0, "horizon": 10, "mode": "solidary"}
+    assert set(entries["/sim_clock"]) == {"step", "period", "count", "start",
+                                          "wait_for_subscribers"}
