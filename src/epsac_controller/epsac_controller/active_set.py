@@ -55,8 +55,8 @@ class _Set:
     make later certificates cheap (:meth:`KktActiveSet.prepare`)."""
 
     __slots__ = (
-        "abs_top", "act", "at_lower", "at_upper", "check", "floor", "kkt", "kkt_top",
-        "prepared", "rhs_index", "sign", "solve", "tests",
+        "abs_top", "act", "at_lower", "at_upper", "check", "kkt", "kkt_top", "prepared",
+        "rhs_index", "sign", "solve", "tests",
     )
 
     def __init__(self, at_lower: BoolArray, at_upper: BoolArray) -> None:
@@ -68,8 +68,7 @@ class _Set:
         self.rhs_index: NDArray[np.intp] | None = None  # [b; bounds of A] = v[rhs_index]
         self.sign: FloatArray | None = None  # +1 for rows at their upper bound, −1 lower
         self.solve: FloatArray | None = None  # v = [b; l; u] -> [x; μ_A]
-        self.tests: FloatArray | None = None  # [v; |v|] -> tests (+ floor >= 0: they hold)
-        self.floor: FloatArray | None = None
+        self.tests: FloatArray | None = None  # [v; |v|; 1] -> [x; μ_A; tests (>= 0)]
         self.check = True  # stationarity checked explicitly (until shown well-conditioned)
         self.prepared = False
 
@@ -83,13 +82,18 @@ class Candidate:
         x: The point.
     """
 
-    __slots__ = ("_b", "_owner", "_set", "_sol", "_v", "certified", "x")
+    __slots__ = ("_b", "_lower", "_owner", "_set", "_sol", "_upper", "certified", "x")
 
     def __init__(
-        self, owner: KktActiveSet, entry: _Set, sol: FloatArray, v: FloatArray, b: FloatArray,
+        self,
+        owner: KktActiveSet,
+        entry: _Set,
+        sol: FloatArray,
+        bounds: tuple[FloatArray, FloatArray, FloatArray],
         certified: bool,
     ) -> None:
-        self._owner, self._set, self._sol, self._v, self._b = owner, entry, sol, v, b
+        self._owner, self._set, self._sol = owner, entry, sol
+        self._b, self._lower, self._upper = bounds
         self.certified = certified
         self.x = sol[: owner.n]
 
@@ -121,9 +125,8 @@ class Candidate:
         if self._set.kkt is None:
             return float("inf")
         stationarity = own.M @ self.x + own.B_own.T @ self.mu - self._b
-        n, m = own.n, own.m
         Bx = self.Bx
-        lower, upper = self._v[n : n + m], self._v[n + m :]
+        lower, upper = self._lower, self._upper
         violation = float(np.max(np.maximum(lower - Bx, Bx - upper), initial=0.0))
         return max(float(np.max(np.abs(own.metric @ stationarity))), violation, 0.0)
 
@@ -155,6 +158,8 @@ class KktActiveSet:
         self.n = self.M.shape[0]
         self.m = self.B.shape[0]
         self._cache: dict[bytes, _Set] = {}
+        self._half = self.n + 2 * self.m
+        self._work = np.ones(2 * self._half + 1)
         self._cache_size = int(cache_size)
         self._col_scale = 1.0 / np.sqrt(np.abs(np.diag(self.M)))
         scaled_rows = np.abs(self.B * self._col_scale)
@@ -194,10 +199,10 @@ class KktActiveSet:
     def prepare(self, entry: _Set) -> None:
         """Precompute the fast certificate of a set (after it has been certified once).
 
-        ``solve`` maps ``v = [b; l; u]`` to ``[x; μ_A]``; ``tests`` maps ``[v; |v|]`` to
-        every feasibility and sign test plus its tolerance: ``1e-9`` relative to the
-        magnitudes of the terms it sums, plus ``1e-9`` absolute for the rows (V, rad;
-        none for the multipliers, whose scale is the gradient's). The inverse is
+        ``solve`` maps ``v = [b; l; u]`` to ``[x; μ_A]``; ``tests`` maps ``[v; |v|; 1]``
+        to ``[x; μ_A]`` and every feasibility and sign test plus its tolerance: ``1e-9``
+        relative to the magnitudes of the terms it sums, plus ``1e-9`` absolute for the
+        rows (V, rad; none for the multipliers, whose scale is the gradient's). The inverse is
         taken of the diagonally equilibrated KKT matrix; when its condition number is
         above :data:`WELL_CONDITIONED`, the set stays on the explicit path
         (:meth:`_solve_checked`), where stationarity is tested too.
@@ -229,7 +234,7 @@ class KktActiveSet:
         solve[:, n + act + m * entry.at_upper[act]] = inv[:, n:]
         bx = self.B @ solve[:n]
         terms = np.abs(self.B) @ np.abs(solve[:n])
-        tests = np.zeros((2 * m + k, 2 * (n + 2 * m)))
+        tests = np.zeros((2 * m + k, 2 * (n + 2 * m) + 1))
         w = n + 2 * m  # the tolerance half starts here
         rows = np.arange(m)
         tests[:m, :w] = bx  # B x − l ≥ 0
@@ -237,17 +242,17 @@ class KktActiveSet:
         tests[m : 2 * m, :w] = -bx  # u − B x ≥ 0
         tests[m + rows, n + m + rows] += 1.0
         tests[2 * m :, :w] = entry.sign[:, None] * solve[n:]  # μ signs
-        tests[:m, w:] = CERTIFICATE_TOL * terms
+        tests[:m, w : 2 * w] = CERTIFICATE_TOL * terms
         tests[rows, w + n + rows] += CERTIFICATE_TOL
-        tests[m : 2 * m, w:] = CERTIFICATE_TOL * terms
+        tests[m : 2 * m, w : 2 * w] = CERTIFICATE_TOL * terms
         tests[m + rows, w + n + m + rows] += CERTIFICATE_TOL
         # multipliers: relative to their terms only, no absolute floor (EPSAC's gradients
         # are ~1e-9 in its flattest directions; a degenerate zero multiplier that rounds
         # negative only costs one more active-set step)
-        tests[2 * m :, w:] = CERTIFICATE_TOL * np.abs(solve[n:])
-        entry.tests = tests
-        entry.floor = np.zeros(2 * m + k)
-        entry.floor[: 2 * m] = CERTIFICATE_TOL  # rows: an absolute 1e-9 in their units
+        tests[2 * m :, w : 2 * w] = CERTIFICATE_TOL * np.abs(solve[n:])
+        tests[: 2 * m, -1] = CERTIFICATE_TOL  # the rows' absolute 1e-9 (times w's last 1)
+        # one product gives the solution and every test: [solve 0 0; tests]
+        entry.tests = np.vstack([np.hstack([solve, np.zeros((n + k, w + 1))]), tests])
         entry.solve = solve
 
     def precompute(
@@ -291,15 +296,22 @@ class KktActiveSet:
         self, entry: _Set, b: FloatArray, lower: FloatArray, upper: FloatArray
     ) -> Candidate:
         """:meth:`certify` for a set already looked up (``Candidate._set``)."""
-        v = np.concatenate([b, lower, upper])
+        data = (b, lower, upper)
         if entry.kkt is None:
-            return Candidate(self, entry, np.zeros(self.n + entry.act.size), v, b, False)
+            return Candidate(self, entry, np.zeros(self.n + entry.act.size), data, False)
+        n, m = self.n, self.m
+        w = self._work  # [b; l; u; |b|; |l|; |u|; 1]
+        w[:n] = b
+        w[n : n + m] = lower
+        w[n + m : self._half] = upper
+        v = w[: self._half]
         if entry.check or entry.solve is None:
             ok, sol = self._solve_checked(entry, v, b)
-            return Candidate(self, entry, sol, v, b, ok)
-        sol = entry.solve @ v
-        ok = bool((entry.tests @ np.concatenate([v, np.abs(v)]) + entry.floor).min() >= 0.0)
-        return Candidate(self, entry, sol, v, b, ok)
+            return Candidate(self, entry, sol, data, ok)
+        np.abs(v, out=w[self._half : -1])
+        out = entry.tests @ w
+        k = n + entry.act.size
+        return Candidate(self, entry, out[:k], data, bool(out[k:].min() >= 0.0))
 
     def _solve_checked(
         self, entry: _Set, v: FloatArray, b: FloatArray

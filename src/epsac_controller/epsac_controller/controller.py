@@ -118,6 +118,7 @@ class _Plan:
         self.u_op = np.asarray(cfg.u_op, dtype=float)
         self.y_op_rows = self.y_op[self.row_out]
         self.G = prediction_matrix(gam, cfg.N1, cfg.N2, cfg.Nu)
+        self.neg_GT = np.ascontiguousarray(-self.G.T)  # q of QP (12) is −Gᵀ(R − Ȳ)
         self.n_Y, self.n_U = self.G.shape
         self.first = np.array([c.start for c in self.cols])  # index of U_j[0]
         self.col_in = np.concatenate([np.full(nu, j) for j, nu in enumerate(cfg.Nu)])
@@ -541,19 +542,19 @@ class EpsacController:
         assert qp is not None and cons is not None
         rec.fallback = ""
         if cons.box_only:
-            x_free = U_free
-            viol_lo, viol_hi = U_free < lower, U_free > upper
+            x_free = ax = U_free
         else:
             x_free = np.concatenate([U_free, np.zeros(cons.n_s)]) if cons.n_s else U_free
             ax = cons.A @ x_free
-            viol_lo, viol_hi = ax < lower, ax > upper
-        if not (viol_lo.any() or viol_hi.any()):
+        viol_lo = ax < lower
+        viol_hi = ax > upper
+        if not (viol_lo | viol_hi).any():
             rec.status, rec.iterations, rec.active, rec.qp_solves = "interior", 0, 0, 0
             rec.certified = True
             return self._keep(rec, x_free)
         if cons.n_s:
             viol_lo = viol_lo | (cons.slack_rows & ~viol_hi)
-        q = cons.linear_term(-(plan.G.T @ error))
+        q = cons.linear_term(plan.neg_GT @ error)
         res: QpResult = qp.solve_constrained(q, lower, upper, viol_lo, viol_hi)
         rec.iterations, rec.qp_solves = res.iterations, int(res.called_solver)
         rec.certified = res.certified

@@ -53,7 +53,7 @@ __all__ = ["NashGame", "NashResult"]
 FloatArray = NDArray[np.float64]
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class NashResult:
     """Outcome of :meth:`NashGame.solve`.
 

@@ -68,7 +68,7 @@ INFTY = 1e30
 ACTIVE_SET_TRIES = 4
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class QpResult:
     """Outcome of one :meth:`FixedQp.solve`.
 
