@@ -453,7 +453,8 @@ class Client(_Endpoint):
 
         import zenoh
 
-        self._querier.get(zenoh.handlers.Callback(on_reply, on_done, indirect=True),
+        # Direct (network-thread) callback: an indirect one would start a thread per call.
+        self._querier.get(zenoh.handlers.Callback(on_reply, on_done, indirect=False),
                           payload=serialize(request),
                           attachment=att.encode(seq, time.time_ns(), self.gid))
         return future
