@@ -9,14 +9,14 @@ Nodes import everything from here, written the rclpy way::
 Under ROS 2 Jazzy the names are rclpy's own classes and the generated messages; otherwise
 the embedded runtime's (:mod:`node_runtime.embedded`), same names, signatures and
 semantics for the subset nodes use. ``NODE_RUNTIME=auto|rclpy|embedded`` chooses
-(:mod:`node_runtime.select`); the choice is logged once, at ``init()``.
+(:mod:`node_runtime.selection`); the choice is logged once, at ``init()``.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from .select import choose_runtime, log_choice_once
+from .selection import choose_runtime, log_choice_once
 
 #: "rclpy" or "embedded": the runtime this process uses.
 RUNTIME = choose_runtime()

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from node_runtime.select import RuntimeSelectionError, choose_runtime
+from node_runtime.selection import RuntimeSelectionError, choose_runtime
 
 
 def _run(code: str, value: str | None) -> subprocess.CompletedProcess:
