@@ -14,22 +14,24 @@ The dataclass is frozen and validated on construction: a refused value raises
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
 
-from epsac_controller.validation import (
+from heli_sim import paper
+from heli_sim.validation import (
     as_choice,
     as_float,
     as_float_tuple,
     as_int,
     as_int_tuple,
+    as_names,
     as_nested_float,
+    broadcast,
+    plain,
 )
-from heli_sim import paper
 
 __all__ = ["CONSTRAINT_MODES", "STRATEGIES", "EpsacConfig"]
 
@@ -38,13 +40,6 @@ STRATEGIES: tuple[str, ...] = ("solidary", "selfish")
 #: Ways to respect the input limits (Section II-C).
 CONSTRAINT_MODES: tuple[str, ...] = ("clipping", "constrained")
 
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-
-#: Fields indexed by output (``n_y`` entries) and by input (``n_u`` entries).
-_PER_OUTPUT = (
-    "y_op", "N1", "N2", "y_min", "y_max", "output_bound_weight", "pairing", "output_names"
-)
-_PER_INPUT = ("u_op", "Nu", "u_min", "u_max", "slew_rate", "move_weight", "input_names")
 #: Fields whose change invalidates the internal model's state (see ``reconfigure``).
 MODEL_FIELDS: tuple[str, ...] = ("Ts", "model_num", "model_den", "y_op", "u_op")
 
@@ -59,13 +54,6 @@ def _eq15_den() -> tuple[tuple[tuple[float, ...], ...], ...]:
         tuple((1.0, float(a), 0.0) for _ in row)
         for row, a in zip(paper.EQ15_NUM, paper.EQ15_POLE, strict=True)
     )
-
-
-def _broadcast(value: object, size: int) -> object:
-    """A scalar given for a per-channel field applies to every channel."""
-    if isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool):
-        return (value,) * size
-    return value
 
 
 def _strip_leading_zeros(poly: tuple[float, ...]) -> tuple[float, ...]:
@@ -195,14 +183,14 @@ class EpsacConfig:
                     )
         v["model_num"], v["model_den"] = num, den
 
-        v["y_op"] = as_float_tuple("y_op", _broadcast(self.y_op, n_y), n_y)
-        v["u_op"] = as_float_tuple("u_op", _broadcast(self.u_op, n_u), n_u)
-        v["N1"] = as_int_tuple("N1", _broadcast(self.N1, n_y), n_y, minimum=1)
-        v["N2"] = as_int_tuple("N2", _broadcast(self.N2, n_y), n_y, minimum=1)
+        v["y_op"] = as_float_tuple("y_op", broadcast(self.y_op, n_y), n_y)
+        v["u_op"] = as_float_tuple("u_op", broadcast(self.u_op, n_u), n_u)
+        v["N1"] = as_int_tuple("N1", broadcast(self.N1, n_y), n_y, minimum=1)
+        v["N2"] = as_int_tuple("N2", broadcast(self.N2, n_y), n_y, minimum=1)
         for i, (n1, n2) in enumerate(zip(v["N1"], v["N2"], strict=True)):
             if n2 < n1:
                 raise ValueError(f"N2[{i}]: must be >= N1[{i}] = {n1}, got {n2}")
-        v["Nu"] = as_int_tuple("Nu", _broadcast(self.Nu, n_u), n_u, minimum=1)
+        v["Nu"] = as_int_tuple("Nu", broadcast(self.Nu, n_u), n_u, minimum=1)
         longest = max(v["N2"])
         for j, nu in enumerate(v["Nu"]):
             if nu > longest:
@@ -213,24 +201,24 @@ class EpsacConfig:
         v["noise_c"] = self._polynomials("noise_c", self.noise_c, n_y, stable=True)
         v["noise_d"] = self._polynomials("noise_d", self.noise_d, n_y, stable=False)
 
-        v["u_min"] = as_float_tuple("u_min", _broadcast(self.u_min, n_u), n_u)
-        v["u_max"] = as_float_tuple("u_max", _broadcast(self.u_max, n_u), n_u)
+        v["u_min"] = as_float_tuple("u_min", broadcast(self.u_min, n_u), n_u)
+        v["u_max"] = as_float_tuple("u_max", broadcast(self.u_max, n_u), n_u)
         for j, (lo, hi) in enumerate(zip(v["u_min"], v["u_max"], strict=True)):
             if lo >= hi:
                 raise ValueError(f"u_min[{j}]: must be < u_max[{j}] = {hi}, got {lo}")
         v["slew_rate"] = as_float_tuple(
-            "slew_rate", _broadcast(self.slew_rate, n_u), n_u, positive=True, allow_inf=True
+            "slew_rate", broadcast(self.slew_rate, n_u), n_u, positive=True, allow_inf=True
         )
-        v["y_min"] = as_float_tuple("y_min", _broadcast(self.y_min, n_y), n_y, allow_inf=True)
-        v["y_max"] = as_float_tuple("y_max", _broadcast(self.y_max, n_y), n_y, allow_inf=True)
+        v["y_min"] = as_float_tuple("y_min", broadcast(self.y_min, n_y), n_y, allow_inf=True)
+        v["y_max"] = as_float_tuple("y_max", broadcast(self.y_max, n_y), n_y, allow_inf=True)
         for i, (lo, hi) in enumerate(zip(v["y_min"], v["y_max"], strict=True)):
             if lo >= hi or lo == math.inf or hi == -math.inf:
                 raise ValueError(f"y_min[{i}]: must be < y_max[{i}] = {hi}, got {lo}")
         v["output_bound_weight"] = as_float_tuple(
-            "output_bound_weight", _broadcast(self.output_bound_weight, n_y), n_y, positive=True
+            "output_bound_weight", broadcast(self.output_bound_weight, n_y), n_y, positive=True
         )
         v["move_weight"] = as_float_tuple(
-            "move_weight", _broadcast(self.move_weight, n_u), n_u, nonneg=True
+            "move_weight", broadcast(self.move_weight, n_u), n_u, nonneg=True
         )
 
         v["pairing"] = as_int_tuple("pairing", self.pairing, minimum=0)
@@ -259,8 +247,8 @@ class EpsacConfig:
         v["nash_max_iter"] = as_int("nash_max_iter", self.nash_max_iter, minimum=1)
         v["qp_eps"] = as_float("qp_eps", self.qp_eps, positive=True)
         v["qp_max_iter"] = as_int("qp_max_iter", self.qp_max_iter, minimum=1)
-        v["output_names"] = self._names("output_names", self.output_names, n_y)
-        v["input_names"] = self._names("input_names", self.input_names, n_u)
+        v["output_names"] = as_names("output_names", self.output_names, n_y)
+        v["input_names"] = as_names("input_names", self.input_names, n_u)
         return v
 
     @staticmethod
@@ -286,20 +274,6 @@ class EpsacConfig:
                     )
             out.append(tuple(poly))
         return tuple(out)
-
-    @staticmethod
-    def _names(name: str, value: object, size: int) -> tuple[str, ...]:
-        if isinstance(value, str) or not hasattr(value, "__iter__"):
-            raise ValueError(f"{name}: expected a sequence of names, got {value!r}")
-        names = tuple(value)  # type: ignore[arg-type]
-        if len(names) != size:
-            raise ValueError(f"{name}: expected {size} names, got {len(names)}")
-        for k, item in enumerate(names):
-            if not isinstance(item, str) or not _NAME.match(item):
-                raise ValueError(f"{name}[{k}]: expected an identifier, got {item!r}")
-        if len(set(names)) != size:
-            raise ValueError(f"{name}: names must be unique, got {names}")
-        return names
 
     # ------------------------------------------------------------------ accessors
     @property
@@ -331,7 +305,7 @@ class EpsacConfig:
 
         Unbounded limits are ``inf``/``-inf`` floats (``json.dumps`` writes ``Infinity``).
         """
-        return {name: _plain(getattr(self, name)) for name in self.field_names()}
+        return {name: plain(getattr(self, name)) for name in self.field_names()}
 
     # ------------------------------------------------------------------ ROS parameters
     def as_parameters(self) -> dict[str, Any]:
@@ -352,7 +326,7 @@ class EpsacConfig:
                 for i, out in enumerate(self.output_names):
                     params[f"{name}.{out}"] = list(value[i])
             else:
-                params[name] = _plain(value)
+                params[name] = plain(value)
         return params
 
     @classmethod
@@ -394,8 +368,3 @@ class EpsacConfig:
             raise ValueError(f"{sorted(nested)[0]}: not an EpsacConfig parameter")
         return cls(**values)
 
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, tuple):
-        return [_plain(v) for v in value]
-    return value

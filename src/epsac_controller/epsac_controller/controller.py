@@ -55,6 +55,7 @@ from epsac_controller.prediction import (
     solidary_hessian,
 )
 from epsac_controller.qp import INFTY, FixedQp, QpResult
+from heli_sim.validation import as_array, as_vector
 
 __all__ = ["EpsacController", "base_update"]
 
@@ -336,7 +337,7 @@ class EpsacController:
                 default ``u_op``.
         """
         plan = self._plan
-        u_prev = plan.u_op.copy() if u is None else _vector("u", u, plan.cfg.n_u)
+        u_prev = plan.u_op.copy() if u is None else as_vector("u", u, plan.cfg.n_u)
         self._z = self._fresh_z(plan, u_prev)
         if plan.game is not None:
             plan.game.forget()
@@ -418,15 +419,15 @@ class EpsacController:
         z = self._z.copy()
         yv = np.asarray(y, dtype=float)
         if yv.shape != (plan.cfg.n_y,):
-            _vector("y", y, plan.cfg.n_y)  # raises with the reason
+            as_vector("y", y, plan.cfg.n_y)  # raises with the reason
         z[plan.sl_y] = yv
         if u_prev is not None:
-            z[plan.sl_u] = _vector("u_prev", u_prev, plan.cfg.n_u)
+            z[plan.sl_u] = as_vector("u_prev", u_prev, plan.cfg.n_u)
         out = (plan.W0 if self._first else plan.W) @ z
         y_base = out[plan.sl_base]
         error = self._reference_rows(r) - y_base
         if not math.isfinite(error.sum()):
-            _vector("y", y, plan.cfg.n_y)
+            as_vector("y", y, plan.cfg.n_y)
             _reference_check(r)
             raise ValueError("y: the measurement makes the prediction overflow")
         u_last = z[plan.sl_u]
@@ -641,7 +642,7 @@ class EpsacController:
     def _reference_rows(self, r: ArrayLike) -> FloatArray:
         plan = self._plan
         n_y = plan.cfg.n_y
-        ref = r if isinstance(r, np.ndarray) else _array("r", r)
+        ref = r if isinstance(r, np.ndarray) else as_array("r", r)
         if ref.shape == (n_y,):
             return ref[plan.row_out]
         if ref.ndim == 2 and ref.shape[1] == n_y and ref.shape[0] >= 1:
@@ -664,23 +665,7 @@ def _rebuilt_history(history: FloatArray, old_len: int, plan: _Plan) -> FloatArr
     return new
 
 
-def _array(name: str, value: ArrayLike) -> FloatArray:
-    try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected numbers, got {value!r}") from None
-
-
 def _reference_check(r: ArrayLike) -> None:
-    ref = _array("r", r)
+    ref = as_array("r", r)
     if not np.isfinite(ref).all():
         raise ValueError(f"r: must be finite, got {ref.tolist()}")
-
-
-def _vector(name: str, value: ArrayLike, size: int) -> FloatArray:
-    arr = _array(name, value)
-    if arr.shape != (size,):
-        raise ValueError(f"{name}: expected shape ({size},), got {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise ValueError(f"{name}: must be finite, got {arr.tolist()}")
-    return arr

@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from heli_sim.params import HeliParams
+from heli_sim.validation import as_float, as_vector
 
 __all__ = [
     "Eq15Coefficients",
@@ -31,23 +32,6 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-def _vector(name: str, value: ArrayLike, size: int) -> FloatArray:
-    """``value`` as a finite float vector of ``size`` entries, or ``ValueError`` naming it."""
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (size,):
-        raise ValueError(f"{name}: expected shape ({size},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: must be finite, got {arr.tolist()}")
-    return arr
-
-
-def _scalar(name: str, value: float) -> float:
-    number = float(value)
-    if not math.isfinite(number):
-        raise ValueError(f"{name}: must be finite, got {number!r}")
-    return number
 
 
 def dynamics(
@@ -134,8 +118,8 @@ def trim(params: HeliParams, theta: float = 0.0, psi: float = 0.0) -> FloatArray
     Raises:
         ValueError: non-finite angle, or a singular gain matrix (no unique trim).
     """
-    theta = _scalar("theta", theta)
-    _scalar("psi", psi)
+    theta = as_float("theta", theta)
+    as_float("psi", psi)
     p = params
     k = np.array([[p.K_pp, p.K_py], [p.K_yp, p.K_yy]])
     det = p.K_pp * p.K_yy - p.K_py * p.K_yp
@@ -276,9 +260,9 @@ def linearize(
     set). At ``θ = 0`` and at rest the result has eq (15)'s shape, see
     :meth:`LinearModel.eq15_coefficients`.
     """
-    theta = _scalar("theta", theta)
-    psi = _scalar("psi", psi)
-    v = trim(params, theta, psi) if v_op is None else _vector("v_op", v_op, 2)
+    theta = as_float("theta", theta)
+    psi = as_float("psi", psi)
+    v = trim(params, theta, psi) if v_op is None else as_vector("v_op", v_op, 2)
     x_op = np.array([theta, psi, 0.0, 0.0])
     a, b, e = jacobians(x_op, v, np.zeros(2), params)
     c = np.hstack([np.eye(2), np.zeros((2, 2))])

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 from heli_sim import paper
+from heli_sim.validation import as_float
 
 __all__ = ["PARAMETER_SETS", "HeliParams", "identified_from_eq15", "parameter_set"]
 
@@ -47,19 +48,6 @@ _UNITS: Mapping[str, str] = MappingProxyType(
         "g": "m/s²",
     }
 )
-
-
-def _as_finite_float(name: str, value: object) -> float:
-    """``value`` as a finite float, or a ``ValueError`` naming ``name``."""
-    if isinstance(value, bool):
-        raise ValueError(f"{name}: expected a real number, got a bool ({value!r})")
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a real number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise ValueError(f"{name}: must be finite, got {number!r}")
-    return number
 
 
 @dataclass(frozen=True)
@@ -99,17 +87,18 @@ class HeliParams:
     UNITS = _UNITS
 
     def __post_init__(self) -> None:
-        for field in dataclasses.fields(self):
-            number = _as_finite_float(field.name, getattr(self, field.name))
-            if field.name in _POSITIVE and not number > 0.0:
-                raise ValueError(
-                    f"{field.name}: must be > 0 ({_UNITS[field.name]}), got {number!r}"
-                )
-            if field.name in _NON_NEGATIVE and not number >= 0.0:
-                raise ValueError(
-                    f"{field.name}: must be >= 0 ({_UNITS[field.name]}), got {number!r}"
-                )
-            object.__setattr__(self, field.name, number)
+        values = {
+            f.name: as_float(
+                f.name,
+                getattr(self, f.name),
+                positive=f.name in _POSITIVE,
+                nonneg=f.name in _NON_NEGATIVE,
+                unit=_UNITS[f.name],
+            )
+            for f in dataclasses.fields(self)
+        }
+        for name, number in values.items():
+            object.__setattr__(self, name, number)
 
     @classmethod
     def field_names(cls) -> tuple[str, ...]:

@@ -17,6 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from heli_sim import paper
 from heli_sim.integrator import make_rk4_step
 from heli_sim.params import HeliParams
+from heli_sim.validation import as_float, as_int, as_pair, as_vector
 
 __all__ = ["DEFAULT_SUBSTEPS", "HeliPlant", "PlantConfig"]
 
@@ -26,30 +27,6 @@ FloatArray = NDArray[np.float64]
 #: (``test/core/heli_sim/test_integrator.py``) at the lowest cost measured by
 #: ``benchmarks/bench_plant.py``.
 DEFAULT_SUBSTEPS = 2
-
-
-def _pair(name: str, value: object) -> tuple[float, float]:
-    """``value`` as a pair of finite floats, or ``ValueError`` naming ``name``."""
-    if isinstance(value, str | bytes):
-        raise ValueError(f"{name}: expected a pair of numbers, got {value!r}")
-    try:
-        items = tuple(value)  # type: ignore[arg-type]
-    except TypeError:
-        raise ValueError(f"{name}: expected a pair of numbers, got {value!r}") from None
-    if len(items) != 2:
-        raise ValueError(f"{name}: expected a pair of numbers, got {len(items)} values")
-    out = []
-    for item in items:
-        if isinstance(item, bool):
-            raise ValueError(f"{name}: expected numbers, got a bool ({item!r})")
-        try:
-            number = float(item)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name}: expected numbers, got {item!r}") from None
-        if not math.isfinite(number):
-            raise ValueError(f"{name}: must be finite, got {number!r}")
-        out.append(number)
-    return out[0], out[1]
 
 
 @dataclass(frozen=True)
@@ -80,17 +57,9 @@ class PlantConfig:
     substeps: int = DEFAULT_SUBSTEPS
 
     def __post_init__(self) -> None:
-        ts = self.Ts
-        if isinstance(ts, bool):
-            raise ValueError(f"Ts: expected a number, got {ts!r}")
-        try:
-            ts = float(ts)
-        except (TypeError, ValueError):
-            raise ValueError(f"Ts: expected a number, got {ts!r}") from None
-        if not (math.isfinite(ts) and ts > 0.0):
-            raise ValueError(f"Ts: must be finite and > 0 s, got {ts!r}")
-        v_min = _pair("v_min", self.v_min)
-        v_max = _pair("v_max", self.v_max)
+        ts = as_float("Ts", self.Ts, positive=True, unit="s")
+        v_min = as_pair("v_min", self.v_min)
+        v_max = as_pair("v_max", self.v_max)
         for i, axis in enumerate(("V_mp", "V_my")):
             if v_max[i] < v_min[i]:
                 raise ValueError(
@@ -98,28 +67,26 @@ class PlantConfig:
                 )
         pitch_limits = None
         if self.pitch_limits is not None:
-            pitch_limits = _pair("pitch_limits", self.pitch_limits)
+            pitch_limits = as_pair("pitch_limits", self.pitch_limits)
             if not pitch_limits[0] < pitch_limits[1]:
                 raise ValueError(
                     f"pitch_limits: lower stop must be below upper stop, got {pitch_limits}"
                 )
         resolution = None
         if self.encoder_resolution is not None:
-            resolution = _pair("encoder_resolution", self.encoder_resolution)
+            resolution = as_pair("encoder_resolution", self.encoder_resolution)
             if not min(resolution) > 0.0:
                 raise ValueError(f"encoder_resolution: must be > 0 rad/count, got {resolution}")
         noise = None
         if self.noise_std is not None:
-            noise = _pair("noise_std", self.noise_std)
+            noise = as_pair("noise_std", self.noise_std)
             if not min(noise) >= 0.0:
                 raise ValueError(f"noise_std: must be >= 0 rad, got {noise}")
         seed = self.seed
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)
                                  or seed < 0):
             raise ValueError(f"seed: expected a non-negative integer or None, got {seed!r}")
-        substeps = self.substeps
-        if isinstance(substeps, bool) or not isinstance(substeps, int | np.integer) or substeps < 1:
-            raise ValueError(f"substeps: expected an integer >= 1, got {substeps!r}")
+        substeps = as_int("substeps", self.substeps, minimum=1, strict=True)
         for name, value in (
             ("Ts", ts),
             ("v_min", v_min),
@@ -220,11 +187,7 @@ class HeliPlant:
         if x0 is None:
             x = (0.0, 0.0, 0.0, 0.0)
         else:
-            arr = np.asarray(x0, dtype=float)
-            if arr.shape != (4,):
-                raise ValueError(f"x0: expected shape (4,), got {arr.shape}")
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f"x0: must be finite, got {arr.tolist()}")
+            arr = as_vector("x0", x0, 4)
             lim = self._config.pitch_limits
             if lim is not None and not lim[0] <= arr[0] <= lim[1]:
                 raise ValueError(f"x0: pitch {arr[0]} rad is outside pitch_limits {lim}")
@@ -277,14 +240,7 @@ class HeliPlant:
     def _check_inputs(v: ArrayLike, tau: ArrayLike) -> None:
         """Raise a ``ValueError`` naming the bad input (the slow path of :meth:`step`)."""
         for name, value in (("v", v), ("tau", tau)):
-            try:
-                arr = np.asarray(value, dtype=float)
-            except (TypeError, ValueError):
-                raise ValueError(f"{name}: expected two numbers, got {value!r}") from None
-            if arr.shape != (2,):
-                raise ValueError(f"{name}: expected shape (2,), got {arr.shape}")
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f"{name}: must be finite, got {arr.tolist()}")
+            as_vector(name, value, 2)
 
     def measure(self) -> FloatArray:
         """Measured ``[θ, ψ]``: true angles, quantised then noisy if so configured.

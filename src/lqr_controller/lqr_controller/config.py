@@ -11,7 +11,6 @@ general: any ``(A, B, C)``.
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from typing import Any
@@ -19,11 +18,14 @@ from typing import Any
 import numpy as np
 
 from heli_sim import paper
-from lqr_controller.validation import (
+from heli_sim.validation import (
     as_choice,
     as_float,
     as_float_tuple,
+    as_names,
     as_nested_float,
+    broadcast,
+    plain,
 )
 
 __all__ = ["DESIGNS", "LqrConfig"]
@@ -31,7 +33,6 @@ __all__ = ["DESIGNS", "LqrConfig"]
 #: Riccati designs: the sampled-cost discrete one (default) and the paper's continuous.
 DESIGNS: tuple[str, ...] = ("discrete", "continuous")
 
-_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _MATRICES = ("a_matrix", "b_matrix", "c_matrix")
 
 
@@ -45,12 +46,6 @@ def _eq15_state_space() -> tuple[tuple, tuple, tuple]:
 
 
 _A, _B, _C = _eq15_state_space()
-
-
-def _broadcast(value: object, size: int) -> object:
-    if isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool):
-        return (value,) * size
-    return value
 
 
 @dataclass(frozen=True)
@@ -116,33 +111,19 @@ class LqrConfig:
             raise ValueError(f"c_matrix: rows must have {n_x} entries (one per state)")
         v["a_matrix"], v["b_matrix"], v["c_matrix"] = A, B, C
         v["q_diag"] = as_float_tuple("q_diag", self.q_diag, n_x + n_y, nonneg=True)
-        v["r_diag"] = as_float_tuple("r_diag", _broadcast(self.r_diag, n_u), n_u, positive=True)
-        v["u_op"] = as_float_tuple("u_op", _broadcast(self.u_op, n_u), n_u)
-        v["u_min"] = as_float_tuple("u_min", _broadcast(self.u_min, n_u), n_u)
-        v["u_max"] = as_float_tuple("u_max", _broadcast(self.u_max, n_u), n_u)
+        v["r_diag"] = as_float_tuple("r_diag", broadcast(self.r_diag, n_u), n_u, positive=True)
+        v["u_op"] = as_float_tuple("u_op", broadcast(self.u_op, n_u), n_u)
+        v["u_min"] = as_float_tuple("u_min", broadcast(self.u_min, n_u), n_u)
+        v["u_max"] = as_float_tuple("u_max", broadcast(self.u_max, n_u), n_u)
         for j, (lo, hi) in enumerate(zip(v["u_min"], v["u_max"], strict=True)):
             if lo >= hi:
                 raise ValueError(f"u_min[{j}]: must be < u_max[{j}] = {hi}, got {lo}")
         if not isinstance(self.anti_windup, bool | np.bool_):
             raise ValueError(f"anti_windup: expected a bool, got {self.anti_windup!r}")
         v["anti_windup"] = bool(self.anti_windup)
-        v["input_names"] = self._names("input_names", self.input_names, n_u)
-        v["output_names"] = self._names("output_names", self.output_names, n_y)
+        v["input_names"] = as_names("input_names", self.input_names, n_u)
+        v["output_names"] = as_names("output_names", self.output_names, n_y)
         return v
-
-    @staticmethod
-    def _names(name: str, value: object, size: int) -> tuple[str, ...]:
-        if isinstance(value, str) or not hasattr(value, "__iter__"):
-            raise ValueError(f"{name}: expected a sequence of names, got {value!r}")
-        names = tuple(value)  # type: ignore[arg-type]
-        if len(names) != size:
-            raise ValueError(f"{name}: expected {size} names, got {len(names)}")
-        for k, item in enumerate(names):
-            if not isinstance(item, str) or not _NAME.match(item):
-                raise ValueError(f"{name}[{k}]: expected an identifier, got {item!r}")
-        if len(set(names)) != size:
-            raise ValueError(f"{name}: names must be unique, got {names}")
-        return names
 
     @property
     def n_x(self) -> int:
@@ -181,7 +162,7 @@ class LqrConfig:
 
     def as_dict(self) -> dict[str, Any]:
         """Every field as plain Python (lists for tuples), for JSON records of a run."""
-        return {name: _plain(getattr(self, name)) for name in self.field_names()}
+        return {name: plain(getattr(self, name)) for name in self.field_names()}
 
     def as_parameters(self) -> dict[str, Any]:
         """Flat ROS 2 parameters: matrices as row-major flat lists, the rest as is."""
@@ -223,8 +204,3 @@ class LqrConfig:
                 values[name] = [flat[k : k + width] for k in range(0, len(flat), width)]
         return cls(**values)
 
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, tuple):
-        return [_plain(v) for v in value]
-    return value

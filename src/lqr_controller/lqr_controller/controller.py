@@ -21,6 +21,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from heli_sim.validation import as_vector
 from lqr_controller.config import LqrConfig
 from lqr_controller.design import closed_loop_spectral_radius, continuous_gain, discrete_gain
 
@@ -208,8 +209,8 @@ class LqrController:
         """
         t0 = time.perf_counter()
         d = self._design
-        xv = _vector("x", x, d.cfg.n_x)
-        rv = _vector("r", r, d.cfg.n_y)
+        xv = as_vector("x", x, d.cfg.n_x)
+        rv = as_vector("r", r, d.cfg.n_y)
         requested = d.u_op - d.K_x @ xv + d.K_ref @ rv - d.K_z @ self._z
         solve_time = time.perf_counter() - t0
         applied = np.minimum(np.maximum(requested, d.u_min), d.u_max)
@@ -232,15 +233,3 @@ class LqrController:
             output_names=d.cfg.output_names,
         )
         return applied
-
-
-def _vector(name: str, value: ArrayLike, size: int) -> FloatArray:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected {size} numbers, got {value!r}") from None
-    if arr.shape != (size,):
-        raise ValueError(f"{name}: expected shape ({size},), got {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise ValueError(f"{name}: must be finite, got {arr.tolist()}")
-    return arr

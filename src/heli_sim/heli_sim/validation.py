@@ -1,0 +1,229 @@
+"""Checks of user-given values, shared by every package of the workspace.
+
+Each helper turns a user value (scalar, list, tuple, numpy array) into the plain form a
+frozen dataclass stores (``float``, ``int``, tuples) or a numpy vector, or raises
+:class:`ValueError` whose message starts with the field's name and says why the value
+was refused (``"Ts: must be finite and > 0 (s), got nan"``). A helper never changes
+anything: callers validate every field before they commit any (nothing half-applied).
+
+Used by :mod:`heli_sim` (parameters, plant configuration, model functions) and by the
+``epsac_controller`` and ``lqr_controller`` configurations.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "as_array",
+    "as_choice",
+    "as_float",
+    "as_float_tuple",
+    "as_int",
+    "as_int_tuple",
+    "as_names",
+    "as_nested_float",
+    "as_pair",
+    "as_vector",
+    "broadcast",
+    "is_sequence",
+    "plain",
+]
+
+FloatArray = NDArray[np.float64]
+
+_IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def is_sequence(value: object) -> bool:
+    """Whether ``value`` is iterable and not a string."""
+    return not isinstance(value, str | bytes) and hasattr(value, "__iter__")
+
+
+def _number(value: object) -> float | None:
+    """``value`` as a float, or ``None`` when it is not a single real number."""
+    if isinstance(value, bool) or is_sequence(value):
+        return None
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return None
+
+
+def as_float(
+    name: str,
+    value: object,
+    *,
+    positive: bool = False,
+    nonneg: bool = False,
+    allow_inf: bool = False,
+    unit: str = "",
+) -> float:
+    """``value`` as a float: finite unless ``allow_inf`` (never NaN); ``positive`` or
+    ``nonneg`` add a sign requirement; ``unit`` is quoted in the messages."""
+    number = _number(value)
+    if number is None:
+        kind = "a bool " if isinstance(value, bool) else ""
+        shown = f"({value!r})" if kind else repr(value)
+        raise ValueError(f"{name}: expected a number, got {kind}{shown}")
+    where = f" ({unit})" if unit else ""
+    if math.isnan(number) or (math.isinf(number) and not allow_inf):
+        if allow_inf:
+            raise ValueError(f"{name}: must not be NaN, got {number!r}")
+        need = f"finite and > 0{where}" if positive else "finite"
+        raise ValueError(f"{name}: must be {need}, got {number!r}")
+    if positive and not number > 0.0:
+        raise ValueError(f"{name}: must be > 0{where}, got {number!r}")
+    if nonneg and not number >= 0.0:
+        raise ValueError(f"{name}: must be >= 0{where}, got {number!r}")
+    return number
+
+
+def as_int(name: str, value: object, *, minimum: int | None = None, strict: bool = False) -> int:
+    """``value`` as an int, at least ``minimum``. Integral floats (``2.0``) are accepted
+    unless ``strict``; bools never are."""
+    wanted = "an integer" if minimum is None else f"an integer >= {minimum}"
+    if isinstance(value, bool) or is_sequence(value):
+        raise ValueError(f"{name}: expected {wanted}, got {value!r}")
+    if strict:
+        if not isinstance(value, int | np.integer):
+            raise ValueError(f"{name}: expected {wanted}, got {value!r}")
+        result = int(value)
+    else:
+        number = _number(value)
+        if number is None or not math.isfinite(number) or number != int(number):
+            raise ValueError(f"{name}: expected {wanted}, got {value!r}")
+        result = int(number)
+    if minimum is not None and result < minimum:
+        raise ValueError(f"{name}: must be >= {minimum}, got {result}")
+    return result
+
+
+def as_float_tuple(
+    name: str,
+    value: object,
+    size: int | None = None,
+    *,
+    positive: bool = False,
+    nonneg: bool = False,
+    allow_inf: bool = False,
+    allow_empty: bool = False,
+) -> tuple[float, ...]:
+    """``value`` as a tuple of floats (each checked as :func:`as_float`, named
+    ``name[k]``), of length ``size`` when given."""
+    if not is_sequence(value):
+        raise ValueError(f"{name}: expected a sequence of numbers, got {value!r}")
+    items = tuple(value)  # type: ignore[arg-type]
+    if not items and allow_empty:
+        return ()
+    if size is not None and len(items) != size:
+        raise ValueError(f"{name}: expected {size} values, got {len(items)}")
+    if not items:
+        raise ValueError(f"{name}: must not be empty")
+    return tuple(
+        as_float(f"{name}[{k}]", item, positive=positive, nonneg=nonneg, allow_inf=allow_inf)
+        for k, item in enumerate(items)
+    )
+
+
+def as_int_tuple(
+    name: str, value: object, size: int | None = None, *, minimum: int | None = None
+) -> tuple[int, ...]:
+    """``value`` as a tuple of ints (:func:`as_int`), of length ``size`` when given."""
+    if not is_sequence(value):
+        raise ValueError(f"{name}: expected a sequence of integers, got {value!r}")
+    items = tuple(value)  # type: ignore[arg-type]
+    if size is not None and len(items) != size:
+        raise ValueError(f"{name}: expected {size} values, got {len(items)}")
+    if not items:
+        raise ValueError(f"{name}: must not be empty")
+    return tuple(as_int(f"{name}[{k}]", item, minimum=minimum) for k, item in enumerate(items))
+
+
+def as_nested_float(name: str, value: object, depth: int) -> tuple:
+    """``value`` as nested tuples of finite floats, ``depth`` levels deep (>= 1)."""
+    if depth == 1:
+        return as_float_tuple(name, value)
+    if not is_sequence(value):
+        raise ValueError(f"{name}: expected a nested sequence ({depth} levels), got {value!r}")
+    items = tuple(value)  # type: ignore[arg-type]
+    if not items:
+        raise ValueError(f"{name}: must not be empty")
+    return tuple(as_nested_float(f"{name}[{k}]", item, depth - 1) for k, item in enumerate(items))
+
+
+def as_choice(name: str, value: object, choices: Sequence[str]) -> str:
+    """``value`` as one of ``choices`` (exact, case-sensitive)."""
+    if not isinstance(value, str) or value not in choices:
+        allowed = ", ".join(repr(c) for c in choices)
+        raise ValueError(f"{name}: must be one of {allowed}, got {value!r}")
+    return value
+
+
+def as_pair(name: str, value: object) -> tuple[float, float]:
+    """``value`` as a pair of finite floats (one message names the whole pair)."""
+    if not is_sequence(value):
+        raise ValueError(f"{name}: expected a pair of numbers, got {value!r}")
+    items = tuple(value)  # type: ignore[arg-type]
+    if len(items) != 2:
+        raise ValueError(f"{name}: expected a pair of numbers, got {len(items)} values")
+    numbers = [_number(item) for item in items]
+    if numbers[0] is None or numbers[1] is None:
+        raise ValueError(f"{name}: expected a pair of numbers, got {value!r}")
+    return as_float(name, numbers[0]), as_float(name, numbers[1])
+
+
+def as_array(name: str, value: ArrayLike) -> FloatArray:
+    """``value`` as a float array (any shape), or ``ValueError`` naming ``name``."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected numbers, got {value!r}") from None
+
+
+def as_vector(name: str, value: ArrayLike, size: int) -> FloatArray:
+    """``value`` as a finite float vector of ``size`` entries."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected {size} numbers, got {value!r}") from None
+    if arr.shape != (size,):
+        raise ValueError(f"{name}: expected shape ({size},), got {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name}: must be finite, got {arr.tolist()}")
+    return arr
+
+
+def as_names(name: str, value: object, size: int) -> tuple[str, ...]:
+    """``value`` as ``size`` unique identifiers (channel names used in keys)."""
+    if not is_sequence(value):
+        raise ValueError(f"{name}: expected a sequence of names, got {value!r}")
+    names = tuple(value)  # type: ignore[arg-type]
+    if len(names) != size:
+        raise ValueError(f"{name}: expected {size} names, got {len(names)}")
+    for k, item in enumerate(names):
+        if not isinstance(item, str) or not _IDENTIFIER.match(item):
+            raise ValueError(f"{name}[{k}]: expected an identifier, got {item!r}")
+    if len(set(names)) != size:
+        raise ValueError(f"{name}: names must be unique, got {names}")
+    return names
+
+
+def broadcast(value: object, size: int) -> object:
+    """A scalar given for a per-channel field applies to every channel."""
+    if isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool):
+        return (value,) * size
+    return value
+
+
+def plain(value: Any) -> Any:
+    """Tuples (nested) as lists: the JSON/ROS-parameter form of a stored field."""
+    if isinstance(value, tuple):
+        return [plain(v) for v in value]
+    return value
