@@ -29,7 +29,7 @@ from . import attachment as att
 from .executor import Future
 from .keyexpr import dds_type_name, topic_keyexpr
 from .liveliness import EntityKind, Token, entity_gid
-from .messages import deserialize, get_message, prepare, serialize, type_hash
+from .messages import deserialize, prepare, serialize, type_hash
 from .qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, adapt
 
 __all__ = ["Client", "EndpointStats", "Publisher", "Service", "Subscription"]
@@ -269,9 +269,6 @@ class Subscription(_Endpoint):
             self.stats.callback_errors += 1
         return True
 
-    def _has_pending(self) -> bool:
-        return bool(self._inbox)
-
     def get_publisher_count(self) -> int:
         return self._count_matching(EntityKind.PUBLISHER)
 
@@ -507,7 +504,3 @@ class Client(_Endpoint):
             self._destroyed = True
             self._undeclare(self._querier)
             self._node._clients.discard(self)
-
-
-def message_class(name: str) -> type:
-    return get_message(name)

@@ -19,7 +19,7 @@ import traceback
 from collections.abc import Callable
 from typing import Any
 
-from .clock import Clock, ClockType, ROSClock
+from .clock import Clock, ROSClock
 from .exceptions import ExternalShutdownException
 
 __all__ = ["Future", "SingleThreadedExecutor", "Timer"]
@@ -315,7 +315,3 @@ def run_callback(logger: Any, counter: Callable[[], None], callback: Callable[..
         logger.error(f"{what} raised {type(exc).__name__}: {exc} (the node continues)\n"
                      + "".join(traceback.format_exception(exc)).rstrip())
         return False, None
-
-
-def steady_clock() -> Clock:
-    return Clock(clock_type=ClockType.STEADY_TIME)

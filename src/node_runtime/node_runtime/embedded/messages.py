@@ -28,7 +28,7 @@ import math
 import operator
 import struct
 import threading
-from collections.abc import Callable, Iterable, Set
+from collections.abc import Callable, Set
 from typing import Any
 
 import numpy as np
@@ -848,8 +848,3 @@ def deserialize(cls: type[Message], data: bytes | memoryview) -> Message:
 def prepare(cls: type[Message]) -> None:
     """Set up the codecs of ``cls`` now rather than on the first message."""
     _install(cls._type_name)
-
-
-def _iter_fields(msg: Message) -> Iterable[tuple[str, Any]]:
-    for f in msg._fields:
-        yield f.name, getattr(msg, "_" + f.name)
