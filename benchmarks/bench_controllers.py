@@ -289,6 +289,59 @@ def compare(cfg: EpsacConfig, strategy: str, records, done, answers):
     return n_diff, max_dv, res_ours, res_twin, excess, violation
 
 
+def osqp_settings_study(steps: int, seed: int) -> None:
+    """The cause of the first version's multi-millisecond steps, replayed.
+
+    Collects the QPs (12) OSQP saw in the solidary-constrained closed loop at the paper's
+    tuning (box rows only) and solves each, in order and warm-started, with plain OSQP
+    under three settings.
+    """
+    import osqp
+    import scipy.sparse as sp
+
+    cfg = EpsacConfig(constraints="constrained")
+    *_, records = run_ours(cfg, steps, seed)
+    ctrl = EpsacController(cfg)
+    plan = ctrl._plan
+    G = plan.G
+    H = G.T @ G
+    sigma = float(np.mean(np.diag(H)))
+    problems = []
+    for state, _y, _r, _v, error, _U, status in records:
+        if status in ("certified", "solved"):
+            u_last = state[0][plan.sl_u]
+            lo, hi = plan.u_min - u_last, plan.u_max - u_last
+            problems.append((-(G.T @ error) / sigma, lo, hi))
+    settings = {
+        "first version: eps 1e-9, polishing, duality-gap test on (OSQP 1.x default)": {
+            "eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True},
+        "eps 1e-9, polishing, duality-gap test off": {
+            "eps_abs": 1e-9, "eps_rel": 1e-9, "polishing": True, "check_dualgap": False},
+        "now: eps 1e-6, duality-gap test off (answer then certified on its active set)": {
+            "eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": False, "check_dualgap": False},
+    }
+    print(f"\nOSQP alone on the {len(problems)} QPs (12) of the solidary-constrained run at the "
+          "paper's tuning (warm-started, in order):")
+    print(f"  {'settings':<78} {'iterations med/p99/max':>24} {'solve us med/p99':>17}")
+    for name, extra in settings.items():
+        solver = osqp.OSQP()
+        solver.setup(sp.triu(sp.csc_matrix(H / sigma), format="csc"), np.zeros(2),
+                     sp.csc_matrix(np.eye(2)), np.full(2, -np.inf), np.full(2, np.inf),
+                     verbose=False, max_iter=10000, check_termination=5, warm_starting=True,
+                     **extra)
+        its, times = [], []
+        with c_stdout_silenced():
+            for q, lo, hi in problems:
+                t0 = time.perf_counter()
+                solver.update(q=q, l=lo, u=hi)
+                res = solver.solve(raise_error=False)
+                times.append(time.perf_counter() - t0)
+                its.append(res.info.iter)
+        its_a, us = np.array(its), np.array(times) * 1e6
+        print(f"  {name:<78} {np.median(its_a):7.0f} {np.percentile(its_a, 99):7.0f} "
+              f"{its_a.max():7d}   {np.median(us):7.1f} {np.percentile(us, 99):8.1f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--steps", type=int, default=1000)
@@ -368,6 +421,7 @@ def main() -> None:
         "excess = (J_cvxpy − J_ours)/J_ours on the differing steps; viol = cvxpy's largest "
         "input-range violation."
     )
+    osqp_settings_study(args.steps, args.seed)
     print(f"load average {os.getloadavg()[0]:.2f}")
 
 
