@@ -13,6 +13,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from xml.etree import ElementTree
 
 import pytest
 
@@ -20,21 +21,33 @@ REPO_ROOT = Path(__file__).resolve().parents[3]
 PACKAGES = sorted(p.parent.name for p in (REPO_ROOT / "src").glob("*/package.xml"))
 
 
-@pytest.fixture(scope="module")
-def install_space(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    base = tmp_path_factory.mktemp("colcon")
-    colcon = Path(sys.executable).with_name("colcon")
+COLCON = Path(sys.executable).with_name("colcon")
+
+
+def _colcon(base: Path, verb: str, *args: str) -> subprocess.CompletedProcess[str]:
     env = dict(os.environ)
     env.pop("AMENT_PREFIX_PATH", None)
-    proc = subprocess.run(
-        [str(colcon), "--log-base", str(base / "log"), "build",
+    return subprocess.run(
+        [str(COLCON), "--log-base", str(base / "log"), verb,
          "--base-paths", str(REPO_ROOT / "src"),
          "--build-base", str(base / "build"), "--install-base", str(base / "install"),
-         "--event-handlers", "console_direct-"],
+         "--event-handlers", "console_direct-", *args],
         cwd=base, env=env, capture_output=True, text=True, timeout=240,
     )
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A temporary build of the workspace: ``<base>/build``, ``<base>/install``."""
+    base = tmp_path_factory.mktemp("colcon")
+    proc = _colcon(base, "build")
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
-    return base / "install"
+    return base
+
+
+@pytest.fixture(scope="module")
+def install_space(workspace: Path) -> Path:
+    return workspace / "install"
 
 
 def _sourced_env(install: Path) -> dict[str, str]:
@@ -86,3 +99,15 @@ def test_sourced_install_space_shadows_the_checkout(install_space: Path) -> None
         )
         assert proc.returncode == 0, proc.stderr
         assert Path(proc.stdout.strip()).is_relative_to(install_space), proc.stdout
+
+
+def test_colcon_test_runs_a_package_tests(workspace: Path) -> None:
+    """``colcon test`` finds a package's tests (``src/<pkg>/test`` links ``test/core/<pkg>``)."""
+    proc = _colcon(workspace, "test", "--packages-select", "lqr_controller")
+    assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-4000:]
+    junit = ElementTree.parse(workspace / "build/lqr_controller/pytest.xml").getroot()
+    suite = junit if junit.tag == "testsuite" else junit.find("testsuite")
+    expected = len(list((REPO_ROOT / "test/core/lqr_controller").glob("test_*.py")))
+    assert expected > 0
+    assert int(suite.get("tests")) >= expected
+    assert int(suite.get("failures")) == 0 and int(suite.get("errors")) == 0
