@@ -11,22 +11,25 @@ factorisation) and keeps it; a configuration change builds a new :class:`FixedQp
 
 1. ``"interior"``: the unconstrained minimiser ``−P⁻¹q`` when it is feasible (the problem
    is convex, so it is the solution);
-2. ``"certified"``: the solution on the active set of the previous solve, or on the set
-   a few primal-dual active-set steps reach from the rows the unconstrained minimiser
-   violates, when it carries the KKT certificate of
-   :class:`~epsac_controller.active_set.KktActiveSet` (feasible, multipliers of the
-   right signs, stationary): provably the QP's solution, and OSQP is not called;
+2. ``"certified"``: the solution on the active set of the previous solve, or on a set a
+   few primal-dual active-set steps reach from it (from the rows the unconstrained
+   minimiser violates when there is no previous set), when it carries the KKT
+   certificate of :class:`~epsac_controller.active_set.KktActiveSet` (feasible,
+   multipliers of the right signs, stationary): provably the QP's solution, and OSQP is
+   not called;
 3. ``"solved"``: OSQP's answer (vectors updated, warm-started in ``x`` and ``y`` from
-   the last solution), made exact on the active set OSQP identifies when that set
-   carries the certificate (``QpResult.certified``). OSQP's own polishing is off: this
-   step does the same job and proves its result.
+   the last solution), made exact: the active set OSQP identifies is certified, or, when
+   it cannot be, a primal active-set method continues from the feasible point nearest
+   OSQP's iterate and its end point is (``QpResult.certified``). OSQP's own polishing is
+   off: this step does the same job and proves its result.
 
 OSQP settings, and why (the cause of the multi-millisecond steps of the first version):
 OSQP 1.x also stops on the duality gap (``check_dualgap``, on by default), which for
 these problems — Hessians of ~1e-4 in absolute terms — keeps ADMM running for thousands
-of iterations at tight tolerances even for two variables. The exact answer comes from
-step 3's certified active set, so ADMM only has to identify that set: the duality-gap
-test is off and ``eps`` (``EpsacConfig.qp_eps``) is moderate. The objective is divided
+of iterations at tight tolerances even for two variables (replayed by
+``benchmarks/bench_controllers.py``). The exact answer comes from step 3's certificate,
+so ADMM only has to identify the active set: the duality-gap test is off and ``eps``
+(``EpsacConfig.qp_eps``, default 1e-6) is moderate. The objective is divided
 by the mean of ``diag P`` (OSQP's tolerances are absolute; the minimiser is unchanged).
 """
 

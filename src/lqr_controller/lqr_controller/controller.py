@@ -61,7 +61,9 @@ class LqrDiagnostics:
     strategy: str = "lqr"
 
     def as_dict(self) -> dict[str, float | int | str]:
-        """Flat, JSON-friendly view with the same keys as the EPSAC diagnostics.
+        """Flat, JSON-friendly view with the keys the EPSAC diagnostics have in common
+        with a fixed-gain law (``controller`` … ``fallbacks``, ``step``), plus
+        ``integral_<output>`` and ``integrating``.
 
         The solver fields are neutral: ``solver_status="none"``, ``iterations=0``,
         ``nash_iterations=0``, ``nash_residual=0.0``, ``qp_solved=0``, ``fallbacks=0``.

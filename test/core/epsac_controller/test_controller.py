@@ -43,6 +43,25 @@ def test_diagnostics_keys_and_types():
     assert d["applied_v_my"] == pytest.approx(10.0) and d["active_constraints"] >= 1
 
 
+@pytest.mark.parametrize("strategy", ["solidary", "selfish"])
+def test_diagnostics_keys_are_the_same_at_every_step(strategy):
+    """Recorders write one column per key: the keys may not depend on the step's path."""
+    ctrl = EpsacController(
+        EpsacConfig(strategy=strategy, constraints="constrained", y_max=(0.3, np.inf))
+    )
+    keys, statuses = None, set()
+    rng = np.random.default_rng(3)
+    for k in range(40):
+        # small setpoints keep the unconstrained optimum inside, large ones do not
+        ctrl.step(np.zeros(2), rng.normal(scale=1.0 if k % 2 else 1e-3, size=2))
+        d = ctrl.diagnostics.as_dict()
+        statuses.add(d["solver_status"])
+        assert keys is None or list(d) == keys
+        keys = list(d)
+    assert {"certified", "output_violation", "qp_solved", "nash_iterations"} <= set(keys)
+    assert len(statuses) >= 2, statuses  # interior and an active-set or OSQP answer
+
+
 def test_clipping_saturates_and_reports_the_request():
     ctrl = EpsacController()
     v = ctrl.step([0.0, 0.0], [0.0, 1.0])
