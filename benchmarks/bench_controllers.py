@@ -6,7 +6,8 @@
 Closed loop on the heli_sim plant ("identified" parameters) with setpoint steps large
 enough to saturate the inputs (pitch 0.2 rad, yaw steps 0 -> 1.0 -> -0.5 rad), at the
 paper's tuning (N2 = 10, Nu = 1) and at N2 = 50, Nu = 5, every strategy x constraint
-mode. Per row it prints:
+mode, and the constrained variants at the paper's tuning with soft pitch bounds
+[-0.05, 0.15] rad (the setpoint beyond them; no cvxpy twin there). Per row it prints:
 
 - ours: median and p99 of ``EpsacController.step`` (the whole step: model, filters,
   prediction, optimisation, saturation; wall clock), the p99 of the same in CPU time of
@@ -57,7 +58,12 @@ import numpy as np
 from epsac_controller import EpsacConfig, EpsacController
 from heli_sim import HeliPlant, parameter_set
 
-TUNINGS = {"paper (N2=10, Nu=1)": {}, "N2=50, Nu=5": {"N2": 50, "Nu": 5}}
+TUNINGS = {
+    "paper (N2=10, Nu=1)": {},
+    "N2=50, Nu=5": {"N2": 50, "Nu": 5},
+    # soft output bounds (constrained variants only; the cvxpy twin covers input ranges)
+    "paper, pitch bounded": {"y_min": (-0.05, -math.inf), "y_max": (0.15, math.inf)},
+}
 VARIANTS = [
     ("solidary", "clipping"),
     ("selfish", "clipping"),
@@ -363,6 +369,9 @@ def main() -> None:
     agreement = []
     for tname, extra in TUNINGS.items():
         for strategy, constraints in VARIANTS:
+            bounded = "y_min" in extra
+            if bounded and constraints == "clipping":
+                continue
             cfg = EpsacConfig(strategy=strategy, constraints=constraints, **extra)
             mode = "clipping" if constraints == "clipping" else strategy
             wall, cpu, act, records = run_ours(cfg, args.steps, args.seed)
@@ -372,6 +381,16 @@ def main() -> None:
                 osqp = f"{np.median(w2) * 1e6:8.1f} {np.percentile(w2, 99) * 1e6:7.1f}"
             else:
                 osqp = f"{'-':>8} {'-':>7}"
+            med_act = np.median(us[act]) if act.any() else float("nan")
+            p99_act = np.percentile(us[act], 99) if act.any() else float("nan")
+            row = (
+                f"{tname:<20} {strategy + '-' + constraints:<22} {np.median(us):7.1f} "
+                f"{np.percentile(us, 99):7.1f} {np.percentile(cpu_us, 99):7.1f} "
+                f"{100 * act.mean():5.1f} {med_act:7.1f} {p99_act:7.1f} | {osqp} | "
+            )
+            if bounded:
+                print(f"{row}{'-':>5} {'-':>8} {'-':>6} {'-':>6}", flush=True)
+                continue
             tc, done, answers, inaccurate = run_twin(
                 cfg, mode, records, args.cvxpy_steps, args.cvxpy_budget
             )
@@ -383,13 +402,8 @@ def main() -> None:
                 if act_done.any()
                 else float("nan")
             )
-            med_act = np.median(us[act]) if act.any() else float("nan")
-            p99_act = np.percentile(us[act], 99) if act.any() else float("nan")
             print(
-                f"{tname:<20} {strategy + '-' + constraints:<22} {np.median(us):7.1f} "
-                f"{np.percentile(us, 99):7.1f} {np.percentile(cpu_us, 99):7.1f} "
-                f"{100 * act.mean():5.1f} {med_act:7.1f} {p99_act:7.1f} | {osqp} | "
-                f"{len(done):5d} {np.median(tc_us):8.1f} {ratio:6.1f} {ratio_act:6.1f}",
+                f"{row}{len(done):5d} {np.median(tc_us):8.1f} {ratio:6.1f} {ratio_act:6.1f}",
                 flush=True,
             )
             if constraints == "constrained":

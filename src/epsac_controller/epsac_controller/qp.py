@@ -137,6 +137,11 @@ class FixedQp:
         self.P = P
         self.eps = float(eps)
         self.slack = [int(k) for k in slack]
+        # rows that bound one variable (unit rows): clipped to by :meth:`feasible_point`
+        unit = (np.count_nonzero(A, axis=1) == 1) & np.isclose(np.abs(A).sum(axis=1), 1.0)
+        unit &= A.max(axis=1) == 1.0
+        self._bound_row = np.flatnonzero(unit)
+        self._bound_var = np.argmax(A[self._bound_row], axis=1)
         p_inv = np.linalg.inv(P)
         self._neg_p_inv = -p_inv
         self.kkt = KktActiveSet(P, A, A, p_inv)
@@ -248,6 +253,13 @@ class FixedQp:
                 tries += k
                 if cand is not None:
                     return self._accept(cand, "certified", 0, False, tries)
+            if self.slack and self._last is not None:
+                # soft output rows: ADMM needs thousands of iterations where the nearly
+                # parallel rows of a horizon meet, the exact primal method a few steps
+                found, k = self._primal_active_set(q, lower, upper, self._last.x)
+                tries += k
+                if found is not None:
+                    return self._accept(found, "certified", 0, False, tries)
         return self._solve_osqp(q, lower, upper, tries)
 
     def _accept(
@@ -292,19 +304,27 @@ class FixedQp:
             self._last, self._warm = None, (x, y)
         return QpResult(x, ok, status, iterations, True, False, tries)
 
-    def feasible_point(self, lower: FloatArray, upper: FloatArray) -> FloatArray | None:
-        """A point meeting every row: zero moves, each slack just large enough.
+    def feasible_point(
+        self, lower: FloatArray, upper: FloatArray, near: FloatArray | None = None
+    ) -> FloatArray | None:
+        """A point meeting every row: ``near`` (default zero) within the variables' own
+        bounds, each slack then just large enough.
 
-        ``None`` when zero moves violate a row without slack (the last input outside
-        its range, or a problem without slacks whose bounds exclude zero).
+        ``None`` when that point violates a row without slack (zero moves do so only when
+        the last input is outside its range, or without slacks).
         """
-        x = np.zeros(self.n)
+        x = np.zeros(self.n) if near is None else np.array(near, dtype=float)
+        if near is not None:
+            x[self._bound_var] = np.clip(
+                x[self._bound_var], lower[self._bound_row], upper[self._bound_row]
+            )
         for k in self.slack:
             col = self.A[:, k]
             rows = np.flatnonzero(col)
             c = col[rows]
-            # c s ≥ l and c s ≤ u, other variables at zero: the smallest s ≥ 0 for both
-            need = np.where(c > 0.0, lower[rows] / c, upper[rows] / c)
+            others = self.A[rows] @ x - c * x[k]
+            # l ≤ others + c s ≤ u: the smallest s ≥ 0 meeting every row of this slack
+            need = np.where(c > 0.0, lower[rows] - others, upper[rows] - others) / c
             x[k] = max(0.0, float(np.max(need, initial=0.0)))
         ax = self.A @ x
         tol = 1e-12 * (1.0 + np.abs(ax))
@@ -315,15 +335,17 @@ class FixedQp:
     def _primal_active_set(
         self, q: FloatArray, lower: FloatArray, upper: FloatArray, x_hint: FloatArray
     ) -> tuple[Candidate | None, int]:
-        """Primal active-set method from the feasible point nearest ``x_hint`` on the
-        segment from :meth:`feasible_point`; ``(certified candidate or None, solves)``."""
-        x_feas = self.feasible_point(lower, upper)
-        if x_feas is None:
-            return None, 0
+        """Primal active-set method from a feasible point near ``x_hint`` (the hint within
+        the variables' bounds with its slacks adjusted, else the nearest point on the
+        segment from :meth:`feasible_point`); ``(certified candidate or None, solves)``."""
+        x = self.feasible_point(lower, upper, x_hint)
+        if x is None:  # from the trivially feasible point towards the hint
+            x_feas = self.feasible_point(lower, upper)
+            if x_feas is None:
+                return None, 0
+            d = x_hint - x_feas
+            x = x_feas + self._step_to_boundary(x_feas, d, lower, upper)[0] * d
         A = self.A
-        x = x_feas + self._step_to_boundary(x_feas, x_hint - x_feas, lower, upper)[0] * (
-            x_hint - x_feas
-        )
         ax = A @ x
         near = 1e-9 * (1.0 + np.abs(ax))
         at_lower = ax - lower <= near
