@@ -184,17 +184,6 @@ class FixedQp:
         self._last = None
         self._warm = None
 
-    def unconstrained(self, q: FloatArray) -> FloatArray:
-        """The unconstrained minimiser ``−P⁻¹q``."""
-        return self._neg_p_inv @ q
-
-    def count_active(self, x: FloatArray, lower: FloatArray, upper: FloatArray) -> int:
-        """Constraint rows of ``A x`` within the tolerance of a finite bound."""
-        ax = self.A @ x
-        tol = 1e-6 * (1.0 + np.abs(ax))
-        hit = (np.abs(ax - lower) <= tol) | (np.abs(ax - upper) <= tol)
-        return int(np.count_nonzero(hit))
-
     def solve(
         self,
         q: FloatArray,
