@@ -178,7 +178,7 @@ def message_to_ordereddict(msg: Any) -> Any:
 
     if isinstance(msg, Message):
         return {f.name: message_to_ordereddict(getattr(msg, "_" + f.name))
-                for f in msg._fields}
+                for f in msg.__msgfields__}
     if isinstance(msg, (list, tuple)):
         return [message_to_ordereddict(v) for v in msg]
     if isinstance(msg, array.array):
@@ -236,13 +236,20 @@ def cmd_topic_echo(cli: _Cli, args: argparse.Namespace) -> int:
     wanted = 1 if args.once else args.count
     printed = [0]
 
+    closed = [False]
+
     def on_msg(msg: Any) -> None:
-        if args.raw:
-            print(msg.hex() if isinstance(msg, bytes) else msg)
-        else:
-            sys.stdout.write(yaml.safe_dump(message_to_ordereddict(msg),
-                                            default_flow_style=False, sort_keys=False))
-        print("---", flush=True)
+        try:
+            if args.raw:
+                print(msg.hex() if isinstance(msg, bytes) else msg)
+            else:
+                sys.stdout.write(yaml.safe_dump(message_to_ordereddict(msg),
+                                                default_flow_style=False, sort_keys=False))
+            print("---", flush=True)
+        except BrokenPipeError:  # the reader went away (`ros2z topic echo ... | head`)
+            _detach_stdout()
+            closed[0] = True
+            return
         printed[0] += 1
 
     from .embedded import SingleThreadedExecutor
@@ -251,7 +258,7 @@ def cmd_topic_echo(cli: _Cli, args: argparse.Namespace) -> int:
     executor = SingleThreadedExecutor(context=cli.context)
     executor.add_node(cli.node)
     try:
-        while wanted is None or printed[0] < wanted:
+        while not closed[0] and (wanted is None or printed[0] < wanted):
             executor.spin_once(timeout_sec=0.2)
     except KeyboardInterrupt:
         pass
@@ -509,6 +516,14 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _detach_stdout() -> None:
+    """Point stdout at /dev/null once its reader has gone, so that the interpreter's
+    final flush does not raise again (Python docs, "Note on SIGPIPE")."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
     os.environ.setdefault("ZENOH_ROUTER_CHECK_ATTEMPTS", "1")
@@ -520,8 +535,8 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.func(cli, args))
     except KeyboardInterrupt:
         return EXIT_OK
-    except BrokenPipeError:  # e.g. `ros2z topic echo ... | head`
-        sys.stderr.close()
+    except BrokenPipeError:  # e.g. `ros2z topic list | head`
+        _detach_stdout()
         return EXIT_OK
     finally:
         cli.close()

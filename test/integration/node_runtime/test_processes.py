@@ -190,3 +190,25 @@ def test_router_honours_its_config_variable(procs, tmp_path: Path) -> None:
         procs.env, ZENOH_ROUTER_CONFIG_URI=str(tmp_path / "missing.json5")),
         capture_output=True, text=True, timeout=20)
     assert bad.returncode == 2 and "ZENOH_ROUTER_CONFIG_URI" in bad.stderr
+
+
+def test_echo_into_a_closed_pipe_exits_quietly(procs) -> None:
+    """`ros2z topic echo /chatter | head -n 1`: once the reader has gone the echo ends with
+    exit 0 and no traceback (a write to a closed pipe is not a callback failure to log and
+    go on from)."""
+    procs.node("talker", "-p", "period:=0.05")
+    procs.wait_graph(lambda t: "/chatter" in t, ("topic", "list"))
+    echo = subprocess.Popen([sys.executable, "-m", "node_runtime.cli", "--timeout", "5",
+                             "topic", "echo", "/chatter"], env=procs.env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert echo.stdout is not None and echo.stderr is not None
+    first = echo.stdout.readline()
+    echo.stdout.close()                       # what `head -n 1` does after its line
+    try:
+        rc = echo.wait(15)
+    finally:
+        echo.kill()
+    err = echo.stderr.read()
+    assert first.startswith("data: 'Hello World"), first
+    assert rc == 0, err
+    assert "Traceback" not in err and "BrokenPipe" not in err, err

@@ -129,7 +129,7 @@ class Publisher(_Endpoint):
         from zenoh import ext
 
         self.msg_type = msg_type
-        super().__init__(node, msg_type._type_name, dds_type_name(msg_type._type_name),
+        super().__init__(node, msg_type.__msgtype__, dds_type_name(msg_type.__msgtype__),
                          topic, qos)
         prepare(msg_type)
         q = self.qos_profile
@@ -171,7 +171,7 @@ class Publisher(_Endpoint):
         elif isinstance(msg, self.msg_type):
             payload = serialize(msg)
         else:
-            raise TypeError(f"Expected {self.msg_type._type_name}, got "
+            raise TypeError(f"Expected {self.msg_type.__msgtype__}, got "
                             f"{type(msg).__name__} on {self._name}")
         self._pub.put(payload, attachment=att.encode(next(self._seq), time.time_ns(),
                                                      self.gid))
@@ -198,7 +198,7 @@ class Subscription(_Endpoint):
         self.msg_type = msg_type
         self.callback = callback
         self.raw = raw
-        super().__init__(node, msg_type._type_name, dds_type_name(msg_type._type_name),
+        super().__init__(node, msg_type.__msgtype__, dds_type_name(msg_type.__msgtype__),
                          topic, qos)
         prepare(msg_type)
         q = self.qos_profile
@@ -280,7 +280,7 @@ class Subscription(_Endpoint):
 
 
 def _service_type_name(srv_type: Any) -> str:
-    name = getattr(srv_type, "_type_name", None)
+    name = getattr(srv_type, "__msgtype__", None)
     if not isinstance(name, str) or "/srv/" not in name:
         raise TypeError(f"{srv_type!r} is not a service type (get_service('pkg/srv/Name'))")
     return name

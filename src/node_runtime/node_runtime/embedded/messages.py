@@ -6,8 +6,10 @@ because the values are not ``float``). rosbags' dataclasses want every field at
 construction. This module builds, from the type store's definitions, classes that behave
 like rclpy's -- same field names, defaults (zero, empty, nested defaults), Python types
 (``array.array`` for numeric sequences, numpy arrays for fixed-size numeric arrays, lists
-otherwise, ``bytes`` of length 1 for ``byte``) and constants -- and converts them to and
-from rosbags objects for CDR (``Typestore.serialize_cdr`` / ``deserialize_cdr``).
+otherwise, ``bytes`` of length 1 for ``byte``) and constants. CDR comes from codecs generated
+from the same definitions (:mod:`.cdr`), byte-identical to rosbags'
+``Typestore.serialize_cdr`` / ``deserialize_cdr``, which stay here as the reference and the
+fallback (:func:`serialize_rosbags`, :func:`deserialize_rosbags`).
 
 Services are registered from their ``.srv`` definitions (the store has only messages) as
 ``<pkg>/srv/<Name>_Request``/``_Response``/``_Event`` plus the service type itself
@@ -37,12 +39,14 @@ __all__ = [
     "FieldValueError",
     "Message",
     "deserialize",
+    "deserialize_rosbags",
     "get_message",
     "get_service",
     "is_message_class",
     "register_message_definition",
     "register_service_definition",
     "serialize",
+    "serialize_rosbags",
     "type_hash",
     "typestore",
 ]
@@ -467,17 +471,17 @@ class Message:
     """Base of the generated message classes (rclpy-like behaviour)."""
 
     __slots__ = ()
-    _type_name: str = ""
-    _fields: tuple[_Field, ...] = ()
-    _field_names: frozenset[str] = frozenset()
+    __msgtype__: str = ""
+    __msgfields__: tuple[_Field, ...] = ()
+    __msgfieldnames__: frozenset[str] = frozenset()
 
     def __init__(self, **kwargs: Any) -> None:
-        if kwargs and not self._field_names.issuperset(kwargs):
-            bad = sorted(set(kwargs) - self._field_names)
+        if kwargs and not self.__msgfieldnames__.issuperset(kwargs):
+            bad = sorted(set(kwargs) - self.__msgfieldnames__)
             raise FieldValueError(
-                f"Invalid arguments passed to constructor of {self._type_name}: "
+                f"Invalid arguments passed to constructor of {self.__msgtype__}: "
                 f"{', '.join(bad)}")
-        for f in self._fields:
+        for f in self.__msgfields__:
             if f.name in kwargs:
                 object.__setattr__(self, "_" + f.name, f.check(kwargs[f.name]))
             else:
@@ -486,24 +490,24 @@ class Message:
     @classmethod
     def get_fields_and_field_types(cls) -> dict[str, str]:
         """Field name -> IDL type, as rclpy's classmethod of the same name."""
-        return {f.name: f.idl for f in cls._fields}
+        return {f.name: f.idl for f in cls.__msgfields__}
 
     def __eq__(self, other: object) -> bool:
         if type(other) is not type(self):
             return False
         return all(_field_eq(getattr(self, "_" + f.name), getattr(other, "_" + f.name))
-                   for f in self._fields)
+                   for f in self.__msgfields__)
 
     __hash__ = None  # type: ignore[assignment]  # mutable, like rclpy's messages
 
     def __repr__(self) -> str:
-        pkg, kind, name = self._type_name.split("/")
-        args = ", ".join(f"{f.name}={getattr(self, '_' + f.name)!r}" for f in self._fields)
+        pkg, kind, name = self.__msgtype__.split("/")
+        args = ", ".join(f"{f.name}={getattr(self, '_' + f.name)!r}" for f in self.__msgfields__)
         return f"{pkg}.{kind}.{name}({args})"
 
     def __copy__(self) -> Message:
         new = type(self).__new__(type(self))
-        for f in self._fields:
+        for f in self.__msgfields__:
             object.__setattr__(new, "_" + f.name, getattr(self, "_" + f.name))
         return new
 
@@ -535,9 +539,9 @@ def _build_class(name: str) -> type[Message]:
                    if f != "structure_needs_at_least_one_member")
     namespace: dict[str, Any] = {
         "__slots__": tuple("_" + f.name for f in fields),
-        "_type_name": name,
-        "_fields": fields,
-        "_field_names": frozenset(f.name for f in fields),
+        "__msgtype__": name,
+        "__msgfields__": fields,
+        "__msgfieldnames__": frozenset(f.name for f in fields),
         "__doc__": f"Message class '{name.rsplit('/', 1)[1]}' ({name}).",
         "__module__": __name__,
     }
@@ -601,7 +605,7 @@ def get_service(name: str) -> type:
                     "Request": get_message(f"{name}_Request"),
                     "Response": get_message(f"{name}_Response"),
                     "Event": get_message(f"{name}_Event"),
-                    "_type_name": name,
+                    "__msgtype__": name,
                     "__doc__": f"Service class '{base}' ({name}).",
                     "__module__": __name__,
                 })
@@ -614,7 +618,7 @@ def is_message_class(cls: Any) -> bool:
 
 
 # ---------------------------------------------------------------------------------------
-# CDR: rosbags' generated codecs, on our objects where possible
+# CDR: rosbags' generated codecs, on our objects where possible (the reference/fallback)
 # ---------------------------------------------------------------------------------------
 #
 # rosbags generates, per type, CDR functions that read fields by attribute and build
@@ -655,7 +659,7 @@ def _make_factory(cls: type[Message], fielddefs: list[tuple[str, Any]]) -> Calla
     env: dict[str, Any] = {"cls": cls, "np": np, "NumericSequence": NumericSequence,
                            "BoolList": BoolList}
     lines = ["def factory(*values):", "    msg = cls.__new__(cls)"]
-    by_name = {f.name: f for f in cls._fields}
+    by_name = {f.name: f for f in cls.__msgfields__}
     for i, (fname, _desc) in enumerate(fielddefs):
         f = by_name.get(fname)
         if f is None:
@@ -674,7 +678,7 @@ def _make_factory(cls: type[Message], fielddefs: list[tuple[str, Any]]) -> Calla
         elif f.base == "bool":
             expr = f"BoolList({v}.tolist())"
         else:  # pragma: no cover - byte types are never direct
-            raise TypeError(f"field {fname} of {cls._type_name} cannot be decoded directly")
+            raise TypeError(f"field {fname} of {cls.__msgtype__} cannot be decoded directly")
         lines.append(f"    msg._{f.name} = {expr}")
     lines.append("    return msg")
     exec("\n".join(lines), env)  # generated from the type store's field names
@@ -692,7 +696,7 @@ def _install(name: str) -> None:
             return
         cls = get_message(name)
         store = typestore()
-        for f in cls._fields:  # nested types first: their factories must be in place
+        for f in cls.__msgfields__:  # nested types first: their factories must be in place
             if f.nested is not None:
                 _install(f.nested)
         if is_direct(name):
@@ -712,7 +716,7 @@ def _converter_to(name: str) -> Callable[[Any], Any]:
     with _lock:
         cls = get_message(name)
         rb_cls = typestore().types[name]
-        parts = [(f.name, _to_part(f)) for f in cls._fields]
+        parts = [(f.name, _to_part(f)) for f in cls.__msgfields__]
         needs_dummy = "structure_needs_at_least_one_member" in rb_cls.__dataclass_fields__
 
         def convert(msg: Any) -> Any:
@@ -734,8 +738,8 @@ def _to_part(f: _Field) -> Callable[[Any], Any]:
             return lambda v: _converter_to(nested)(v)
         return lambda v: [_converter_to(nested)(x) for x in v]
     if f.kind == "prim":
-        if f.base == "byte":
-            return lambda v: v[0]
+        if f.base == "byte":  # rosbags holds a byte as a signed int8
+            return lambda v: int.from_bytes(v, "little", signed=True)
         return lambda v: v
     if f.base in _NUMERIC:
         dtype = _DTYPES[f.base]
@@ -755,7 +759,7 @@ def _converter_from(name: str) -> Callable[[Any], Any]:
         return fn
     with _lock:
         cls = get_message(name)
-        parts = [("_" + f.name, f.name, _from_part(f)) for f in cls._fields]
+        parts = [("_" + f.name, f.name, _from_part(f)) for f in cls.__msgfields__]
         setattr_ = object.__setattr__
 
         def convert(rb: Any) -> Any:
@@ -804,47 +808,78 @@ def _from_part(f: _Field) -> Callable[[Any], Any]:
     return list
 
 
-_size_hint: dict[str, int] = {}
-_ENCAPSULATION_LE = b"\x00\x01\x00\x00"
+_ENCAPSULATION_LE = b"\x00\x01"
+_codecs: dict[str, tuple[Callable[[Any], bytes], Callable[[bytes], Any]] | None] = {}
+
+
+def _codec(name: str) -> tuple[Callable[[Any], bytes], Callable[[bytes], Any]] | None:
+    """The generated codecs of a type (:mod:`.cdr`), None if it needs rosbags' own."""
+    try:
+        return _codecs[name]
+    except KeyError:
+        pass
+    from . import cdr
+
+    with _lock:
+        if name not in _codecs:
+            _install(name)
+            try:
+                enc, dec, _src = cdr.codecs(name, typestore(), get_message, NumericSequence,
+                                            BoolList)
+                _codecs[name] = (enc, dec)
+            except NotImplementedError:
+                _codecs[name] = None
+        return _codecs[name]
 
 
 def serialize(msg: Message) -> bytes:
     """CDR (little endian, with the 4-byte encapsulation header) of a message.
 
-    Byte-identical to ``Typestore.serialize_cdr``. For direct types it skips rosbags' size
-    pre-pass when the last size of the type (doubled) is enough: rosbags' generated
-    serialiser writes into a fresh zeroed buffer and reports where it stopped.
+    Generated code (:mod:`.cdr`), byte-identical to ``Typestore.serialize_cdr``
+    (:func:`serialize_rosbags`), which it falls back to for field kinds it does not handle.
     """
-    name = msg._type_name
-    if name not in _installed:
-        _install(name)
-    store = _store or typestore()
-    if not _direct[name]:
-        return bytes(store.serialize_cdr(_to_rb[name](msg), name))
-    hint = _size_hint.get(name)
-    if hint is not None:
-        buf = bytearray(hint)
-        try:
-            end = store.get_msgdef(name).serialize_cdr_le(memoryview(buf)[4:], 0, msg, store)
-        except (IndexError, ValueError, struct.error):
-            end = None  # did not fit: measure exactly below
-        if end is not None and end + 4 <= hint:
-            buf[:4] = _ENCAPSULATION_LE
-            return bytes(buf[:end + 4])
-    data = bytes(store.serialize_cdr(msg, name))
-    _size_hint[name] = max(64, 2 * len(data))
-    return data
+    codec = _codecs.get(msg.__msgtype__) or _codec(msg.__msgtype__)
+    if codec is None:
+        return serialize_rosbags(msg)
+    return codec[0](msg)
 
 
-def deserialize(cls: type[Message], data: bytes | memoryview) -> Message:
-    """Message of class ``cls`` from CDR bytes; raises on malformed data."""
-    name = cls._type_name
-    if name not in _installed:
-        _install(name)
-    obj = (_store or typestore()).deserialize_cdr(data, name)
+def deserialize(cls: type[Message], data: bytes | bytearray | memoryview) -> Message:
+    """Message of class ``cls`` from CDR bytes; raises ``ValueError`` on malformed data.
+
+    Accepts what ``Typestore.deserialize_cdr`` (:func:`deserialize_rosbags`) accepts;
+    big-endian payloads go through rosbags.
+    """
+    name = cls.__msgtype__
+    codec = _codecs.get(name) or _codec(name)
+    if type(data) is not bytes:
+        data = bytes(data)
+    if codec is None or not data.startswith(_ENCAPSULATION_LE):
+        return deserialize_rosbags(cls, data)
+    try:
+        return codec[1](data)
+    except (struct.error, ValueError) as exc:
+        from .cdr import CdrError
+
+        raise CdrError(f"could not deserialize {name!r}: {exc}") from exc
+
+
+def serialize_rosbags(msg: Message) -> bytes:
+    """``Typestore.serialize_cdr`` of a message: rosbags' own serialiser (the reference)."""
+    name = msg.__msgtype__
+    _install(name)
+    obj = msg if _direct[name] else _to_rb[name](msg)
+    return bytes(typestore().serialize_cdr(obj, name, little_endian=True))
+
+
+def deserialize_rosbags(cls: type[Message], data: bytes | memoryview) -> Message:
+    """``Typestore.deserialize_cdr`` into our class: rosbags' own deserialiser."""
+    name = cls.__msgtype__
+    _install(name)
+    obj = typestore().deserialize_cdr(data, name)
     return obj if _direct[name] else _from_rb[name](obj)
 
 
 def prepare(cls: type[Message]) -> None:
     """Set up the codecs of ``cls`` now rather than on the first message."""
-    _install(cls._type_name)
+    _codec(cls.__msgtype__)
