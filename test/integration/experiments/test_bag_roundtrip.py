@@ -76,22 +76,25 @@ def test_bag_holds_what_the_runner_computed(smoke_out):
 
 
 def test_mcap_ros2_support_decodes_the_bag(smoke_out):
-    from mcap_ros2.reader import read_ros2_messages
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
 
     bag = _bag(smoke_out)
     data = read_run_bag(bag)
     js, mv, diag, clock = [], [], [], []
-    for msg in read_ros2_messages(str(bag / f"{bag.name}.mcap")):
-        topic = msg.channel.topic
-        if topic == "/joint_states":
-            js.append((msg.log_time_ns, list(msg.ros_msg.name), list(msg.ros_msg.position),
-                       list(msg.ros_msg.velocity)))
-        elif topic == "/motor_voltages":
-            mv.append(list(msg.ros_msg.data))
-        elif topic == "/diagnostics":
-            diag.append({kv.key: kv.value for kv in msg.ros_msg.status[0].values})
-        elif topic == "/clock":
-            clock.append(msg.ros_msg.clock.sec * 10**9 + msg.ros_msg.clock.nanosec)
+    with open(bag / f"{bag.name}.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _schema, channel, message, ros_msg in reader.iter_decoded_messages():
+            topic = channel.topic
+            if topic == "/joint_states":
+                js.append((message.log_time, list(ros_msg.name), list(ros_msg.position),
+                           list(ros_msg.velocity)))
+            elif topic == "/motor_voltages":
+                mv.append(list(ros_msg.data))
+            elif topic == "/diagnostics":
+                diag.append({kv.key: kv.value for kv in ros_msg.status[0].values})
+            elif topic == "/clock":
+                clock.append(ros_msg.clock.sec * 10**9 + ros_msg.clock.nanosec)
     assert all(n == ["pitch", "yaw"] for _, n, _, _ in js)
     assert np.array_equal([t for t, *_ in js], data.stamps_ns)
     assert np.array_equal([p for _, _, p, _ in js], data.position)
