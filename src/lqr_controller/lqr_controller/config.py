@@ -25,6 +25,7 @@ from heli_sim.validation import (
     as_names,
     as_nested_float,
     broadcast,
+    is_sequence,
     plain,
 )
 
@@ -182,25 +183,26 @@ class LqrConfig:
         if unknown:
             raise ValueError(f"{unknown[0]}: not an LqrConfig parameter")
         values = dict(params)
-        base = cls()
-        flat_a = list(values.get("a_matrix", [x for row in base.a_matrix for x in row]))
+        flats = {}
+        for name in _MATRICES:
+            if name in values:
+                if not is_sequence(values[name]):
+                    raise ValueError(
+                        f"{name}: expected a row-major flat list of numbers, got {values[name]!r}"
+                    )
+                flats[name] = list(values[name])
+        flat_a = flats.get("a_matrix", [x for row in _A for x in row])
         n_x = math.isqrt(len(flat_a))
         if n_x * n_x != len(flat_a) or n_x == 0:
             raise ValueError(f"a_matrix: expected n_x² values (row-major), got {len(flat_a)}")
-        for name in _MATRICES:
-            if name not in values:
-                continue
-            flat = list(values[name])
-            if len(flat) % n_x:
+        for name, flat in flats.items():
+            if not flat or len(flat) % n_x:
                 raise ValueError(
                     f"{name}: {len(flat)} values do not fill rows of {n_x}"
                     if name == "c_matrix"
                     else f"{name}: {len(flat)} values do not make {n_x} rows"
                 )
-            if name == "c_matrix":
-                values[name] = [flat[k : k + n_x] for k in range(0, len(flat), n_x)]
-            else:
-                width = len(flat) // n_x
-                values[name] = [flat[k : k + width] for k in range(0, len(flat), width)]
+            width = n_x if name == "c_matrix" else len(flat) // n_x
+            values[name] = [flat[k : k + width] for k in range(0, len(flat), width)]
         return cls(**values)
 

@@ -152,3 +152,20 @@ def test_parameter_file_and_round_trip(repo_root):
     cfg = LqrConfig(design="continuous", anti_windup=True)
     assert LqrConfig.from_parameters(cfg.as_parameters()) == cfg
     assert LqrConfig(**cfg.as_dict()) == cfg
+
+
+@pytest.mark.parametrize(
+    ("params", "field"),
+    [
+        ({"a_matrix": 5}, "a_matrix"),
+        ({"b_matrix": 3.0}, "b_matrix"),
+        ({"b_matrix": []}, "b_matrix"),
+        ({"c_matrix": None}, "c_matrix"),
+        ({"c_matrix": []}, "c_matrix"),
+        ({"b_matrix": [1.0] * 5}, "b_matrix"),
+    ],
+)
+def test_refused_flat_matrices_name_the_parameter(params, field):
+    with pytest.raises(ValueError) as err:
+        LqrConfig.from_parameters(params)
+    assert str(err.value).startswith(field), str(err.value)
