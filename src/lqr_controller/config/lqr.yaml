@@ -2,7 +2,8 @@
 # Names mirror lqr_controller.LqrConfig fields; matrices are row-major flat lists
 # (LqrConfig.from_parameters reshapes them). States [theta, psi, theta_dot, psi_dot],
 # inputs [V_mp, V_my]; SI units, rad.
-# test/core/lqr_controller/test_config.py checks that this file equals LqrConfig().
+# test/core/lqr_controller/test_lqr.py (test_parameter_file_and_round_trip) checks that
+# this file equals LqrConfig().
 /**:
   ros__parameters:
     design: discrete            # discrete (stable at 100 Hz) | continuous (eq 16 as printed)
