@@ -34,7 +34,7 @@ from experiments.cdr import (
     layout_float64_multiarray,
     layout_joint_state,
 )
-from experiments.contract import JOINT_NAMES, TOPIC_TYPES
+from experiments.contract import JOINT_NAMES, TOPIC_TYPES, change_steps
 from experiments.rundata import RunData
 
 __all__ = ["write_run_bag"]
@@ -67,14 +67,6 @@ def _diag_level(diag: Mapping[str, Any]) -> int:
         return 1 if int(diag.get("fallbacks", 0) or 0) > 0 else 0
     except (TypeError, ValueError):
         return 0
-
-
-def _change_indices(values: np.ndarray) -> list[int]:
-    """Indices of the rows that differ from the previous row (and row 0)."""
-    if values.shape[0] == 0:
-        return []
-    changed = np.any(values[1:] != values[:-1], axis=1)
-    return [0, *(np.flatnonzero(changed) + 1).tolist()]
 
 
 def _diag_fields(diag: Mapping[str, Any], node: str) -> tuple[int, str, str, str,
@@ -239,8 +231,8 @@ def write_run_bag(path: str | Path, run: RunData, diagnostics: Sequence[Mapping[
         cmd_steps = [step_of[int(ns)] for ns in run.command_stamps_ns.tolist()]
     except KeyError as err:
         raise BagError(f"motor_voltages: stamp {err} ns is not a joint_states stamp") from None
-    steps = {"/setpoint": _change_indices(run.setpoint),
-             "/disturbance": _change_indices(run.disturbance)}
+    steps = {"/setpoint": change_steps(run.setpoint),
+             "/disturbance": change_steps(run.disturbance)}
     if serializer == "fast":
         payloads = _payloads_fast(run, diagnostics, controller_node, steps)
     elif serializer == "rosbags":

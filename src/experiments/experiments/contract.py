@@ -10,7 +10,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from types import MappingProxyType
 
-__all__ = ["JOINT_NAMES", "TOPICS", "TOPIC_TYPES"]
+import numpy as np
+
+__all__ = ["JOINT_NAMES", "TOPICS", "TOPIC_TYPES", "change_steps"]
 
 #: ``JointState.name`` of ``joint_states`` and ``setpoint``.
 JOINT_NAMES: tuple[str, str] = ("pitch", "yaw")
@@ -27,3 +29,12 @@ TOPIC_TYPES: Mapping[str, str] = MappingProxyType({
 
 #: The topics in the order they are written at each step.
 TOPICS: tuple[str, ...] = tuple(TOPIC_TYPES)
+
+
+def change_steps(values: np.ndarray) -> list[int]:
+    """The samples at which a held signal (``setpoint``, ``disturbance``) is published:
+    ``t_0`` and every sample whose row differs from the previous one (``[]`` if none)."""
+    if values.shape[0] == 0:
+        return []
+    changed = np.any(values[1:] != values[:-1], axis=1)
+    return [0, *(np.flatnonzero(changed) + 1).tolist()]

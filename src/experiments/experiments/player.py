@@ -14,8 +14,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from experiments.contract import change_steps
 from experiments.scenario import Scenario, ScenarioError, scenario_signals
 
 __all__ = ["NODE_PARAMETERS", "ScenarioPlayer", "load_node_parameters",
@@ -47,8 +46,7 @@ class ScenarioPlayer:
         _, self._r, self._tau = scenario_signals(scenario)
         self._changes: dict[int, list[tuple[str, tuple[float, float]]]] = {}
         for topic, values in (("setpoint", self._r), ("disturbance", self._tau)):
-            changed = np.flatnonzero(np.any(values[1:] != values[:-1], axis=1)) + 1
-            for k in [0, *changed.tolist()]:
+            for k in change_steps(values):
                 self._changes.setdefault(k, []).append(
                     (topic, (float(values[k, 0]), float(values[k, 1]))))
 
