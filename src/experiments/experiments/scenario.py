@@ -178,11 +178,7 @@ class Scenario:
 
     def line_of(self, *path: str | int) -> int | None:
         """The source line of the field at ``path`` (or of its nearest parent), if known."""
-        for cut in range(len(path), -1, -1):
-            line = self.lines.get(tuple(path[:cut]))
-            if line is not None:
-                return line
-        return None
+        return _line_of(self.lines, path)
 
     @property
     def n_steps(self) -> int:
@@ -235,7 +231,6 @@ def _line_map(text: str) -> dict[_Path, int]:
                 k = key.value if isinstance(key, yaml.ScalarNode) else str(key.value)
                 lines[(*path, k)] = key.start_mark.line + 1
                 walk(value, (*path, k))
-                lines[(*path, k)] = key.start_mark.line + 1
         elif isinstance(node, yaml.SequenceNode):
             for i, item in enumerate(node.value):
                 walk(item, (*path, i))
@@ -243,6 +238,15 @@ def _line_map(text: str) -> dict[_Path, int]:
     if root is not None:
         walk(root, ())
     return lines
+
+
+def _line_of(lines: Mapping[_Path, int], path: _Path) -> int | None:
+    """The line of ``path`` in ``lines`` or, failing that, of its nearest parent."""
+    for cut in range(len(path), -1, -1):
+        line = lines.get(tuple(path[:cut]))
+        if line is not None:
+            return line
+    return None
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -303,12 +307,7 @@ class _Validator:
         self.lines = lines
 
     def fail(self, path: _Path, reason: str) -> ScenarioError:
-        line = None
-        for cut in range(len(path), -1, -1):
-            line = self.lines.get(tuple(path[:cut]))
-            if line is not None:
-                break
-        return ScenarioError(self.source, _fmt(path), reason, line)
+        return ScenarioError(self.source, _fmt(path), reason, _line_of(self.lines, path))
 
     # -- primitive checks
     def mapping(self, value: object, path: _Path, keys: Mapping[str, bool]) -> Mapping[str, Any]:
