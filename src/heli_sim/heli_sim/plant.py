@@ -210,11 +210,17 @@ class HeliPlant:
         Returns:
             The new true state (a copy).
         """
-        # Fast path on Python floats (``tolist`` is cheaper than unpacking numpy scalars).
+        # Fast path on Python floats (``tolist`` is cheaper than unpacking numpy scalars);
+        # anything but an array, list or tuple (a string unpacks too) goes through
+        # ``as_vector``, which converts what it accepts and names what it refuses.
         if type(v) is np.ndarray:
             v = v.tolist()
+        elif type(v) is not tuple and type(v) is not list:
+            v = as_vector("v", v, 2).tolist()
         if type(tau) is np.ndarray:
             tau = tau.tolist()
+        elif type(tau) is not tuple and type(tau) is not list:
+            tau = as_vector("tau", tau, 2).tolist()
         try:
             v0, v1 = v  # type: ignore[misc]
             t0, t1 = tau  # type: ignore[misc]
