@@ -327,7 +327,10 @@ class _Validator:
                non_negative: bool = False) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.fail(path, f"expected a number, got {_typename(value)} ({value!r})")
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond float's range
+            raise self.fail(path, "must be finite, got an integer too large for a float") from None
         if not math.isfinite(number):
             raise self.fail(path, f"must be finite, got {number!r}")
         if positive and not number > 0.0:

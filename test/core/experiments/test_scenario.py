@@ -67,6 +67,13 @@ def test_boolean_is_not_a_number(write_scenario, minimal_text):
     assert err.field == "events[0].value"
 
 
+def test_integer_beyond_float_range_is_refused_by_name(write_scenario, minimal_text):
+    err = _refused(write_scenario, minimal_text.replace("duration: 1.0", "duration: 1" + "0" * 400))
+    assert err.field == "duration"
+    assert err.line == 2
+    assert "must be finite" in err.reason
+
+
 def test_event_after_end(write_scenario, minimal_text):
     err = _refused(write_scenario, minimal_text.replace("at: 0.5", "at: 1.5"))
     assert err.field == "events[1].at"
