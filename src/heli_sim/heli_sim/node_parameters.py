@@ -19,6 +19,7 @@ import numpy as np
 from heli_sim import paper
 from heli_sim.params import HeliParams, parameter_set
 from heli_sim.plant import DEFAULT_SUBSTEPS, PlantConfig
+from heli_sim.validation import as_int, as_vector
 
 __all__ = ["DEFAULT_PARAMETERS", "plant_from_parameters"]
 
@@ -69,9 +70,7 @@ def plant_from_parameters(
         params = parameter_set(name)
     except ValueError as exc:
         raise ValueError(f"parameter_set: {exc}") from None
-    seed = v["seed"]
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < -1:
-        raise ValueError(f"seed: expected an integer >= -1, got {seed!r}")
+    seed = as_int("seed", v["seed"], minimum=-1, strict=True)
     config = PlantConfig(
         Ts=v["Ts"],
         substeps=v["substeps"],
@@ -82,16 +81,9 @@ def plant_from_parameters(
         encoder_resolution=v["encoder_resolution"]
         if _flag("quantisation_enabled", v["quantisation_enabled"]) else None,
         noise_std=v["noise_std"] if _flag("noise_enabled", v["noise_enabled"]) else None,
-        seed=None if seed == -1 else int(seed),
+        seed=None if seed == -1 else seed,
     )
-    try:
-        x0 = np.asarray(v["initial_state"], dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"initial_state: expected four numbers, got {v['initial_state']!r}"
-        ) from None
-    if x0.shape != (4,) or not np.all(np.isfinite(x0)):
-        raise ValueError(f"initial_state: expected four finite numbers, got {v['initial_state']!r}")
+    x0 = as_vector("initial_state", v["initial_state"], 4)
     lim = config.pitch_limits
     if lim is not None and not lim[0] <= x0[0] <= lim[1]:
         raise ValueError(f"initial_state: pitch {x0[0]} rad is outside pitch_limits {lim}")
