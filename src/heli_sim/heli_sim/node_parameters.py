@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 
 from heli_sim import paper
-from heli_sim.params import HeliParams, parameter_set
+from heli_sim.params import PARAMETER_SETS, HeliParams, parameter_set
 from heli_sim.plant import DEFAULT_SUBSTEPS, PlantConfig
-from heli_sim.validation import as_int, as_vector
+from heli_sim.validation import as_choice, as_int, as_vector
 
 __all__ = ["DEFAULT_PARAMETERS", "plant_from_parameters"]
 
@@ -63,13 +63,8 @@ def plant_from_parameters(
     if unknown:
         raise ValueError(f"{unknown[0]}: unknown heli_sim parameter")
     v = {**DEFAULT_PARAMETERS, **values}
-    name = v["parameter_set"]
-    if not isinstance(name, str):
-        raise ValueError(f"parameter_set: expected a string, got {name!r}")
-    try:
-        params = parameter_set(name)
-    except ValueError as exc:
-        raise ValueError(f"parameter_set: {exc}") from None
+    name = as_choice("parameter_set", v["parameter_set"], PARAMETER_SETS)
+    params = parameter_set(name)
     seed = as_int("seed", v["seed"], minimum=-1, strict=True)
     config = PlantConfig(
         Ts=v["Ts"],

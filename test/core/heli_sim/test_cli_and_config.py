@@ -114,3 +114,11 @@ def test_enabled_options_reach_the_config(yaml_parameters: dict) -> None:
 def test_refused_parameters_are_named(key: str, value: object) -> None:
     with pytest.raises(ValueError, match=rf"^{key}:"):
         plant_from_parameters({key: value})
+
+
+@pytest.mark.parametrize("value", ["table_ii", 5, None])
+def test_refused_parameter_set_is_named_once(value: object) -> None:
+    with pytest.raises(ValueError, match=r"^parameter_set: ") as err:
+        plant_from_parameters({"parameter_set": value})
+    assert str(err.value).count("parameter_set") == 1, str(err.value)
+    assert "table_i" in str(err.value) and "identified" in str(err.value)
