@@ -229,6 +229,17 @@ def test_declare_set_refuse_and_events(context, spin) -> None:
                for e in events)
 
 
+def test_a_refused_declaration_names_the_refused_parameter(context) -> None:
+    node = Node("declaring", context=context, start_parameter_services=False)
+    with pytest.raises(InvalidParameterValueException) as info:
+        node.declare_parameters("", [
+            ("gain", 1.0),
+            ("gain_max", 20.0, Descriptor(
+                floating_point_range=[FloatRange(from_value=0.0, to_value=10.0)]))])
+    assert info.value.parameter == "gain_max" and info.value.value == 20.0
+    assert not node.has_parameter("gain") and not node.has_parameter("gain_max")
+
+
 def test_override_of_the_wrong_type_is_refused(context) -> None:
     node = Node("typed", context=context, parameter_overrides=[Parameter("gain", value=1)])
     with pytest.raises(InvalidParameterTypeException, match="gain"):

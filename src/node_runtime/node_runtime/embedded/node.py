@@ -480,11 +480,10 @@ class Node:
             descriptors[pname] = desc
         result = self._set_atomically(declared, descriptors=descriptors, declaring=True)
         if not result.successful:
-            bad = declared[0]
-            for p in declared:
-                if p.name in result.reason:
-                    bad = p
-                    break
+            # The parameter the reason names; the longest match, so that 'gain_max' is
+            # not taken for 'gain'. The first one when the reason names none.
+            named = [p for p in declared if p.name in result.reason]
+            bad = max(named, key=lambda p: len(p.name)) if named else declared[0]
             raise InvalidParameterValueException(bad.name, bad.value, result.reason)
         return [self._parameters[p.name] for p in declared]
 
