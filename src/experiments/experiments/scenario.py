@@ -371,6 +371,9 @@ class _Validator:
         if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
             raise self.fail(("duration",), f"must be a whole number of samples Ts={Ts!r}"
                                           f" (duration/Ts = {steps!r})")
+        if round(steps) < 1:
+            raise self.fail(("duration",), f"must be at least one sample Ts={Ts!r}, got"
+                                          f" {duration!r} s")
         plant = self.plant(top.get("plant", {}), ("plant",))
         x0 = self.vector(top.get("initial_state", [0.0] * 4), ("initial_state",), 4)
         r0 = self.vector(top.get("initial_setpoint", [0.0, 0.0]), ("initial_setpoint",), 2)

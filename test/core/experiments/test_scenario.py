@@ -74,6 +74,17 @@ def test_integer_beyond_float_range_is_refused_by_name(write_scenario, minimal_t
     assert "must be finite" in err.reason
 
 
+def test_duration_shorter_than_one_sample_is_refused(write_scenario, minimal_text):
+    # duration/Ts = 1e-10 passes the whole-number test as 0 samples: nothing to run.
+    text = minimal_text.replace("duration: 1.0", "duration: 1.0e-12")
+    text = text.split("events:")[0] + "controllers:" + text.split("controllers:")[1]
+    text = text.replace("all: [0.0, 1.0]", "all: [0.0, 1.0e-12]")
+    err = _refused(write_scenario, text)
+    assert err.field == "duration"
+    assert err.line == 2
+    assert "at least one sample" in err.reason
+
+
 def test_event_after_end(write_scenario, minimal_text):
     err = _refused(write_scenario, minimal_text.replace("at: 0.5", "at: 1.5"))
     assert err.field == "events[1].at"
