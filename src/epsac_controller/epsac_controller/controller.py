@@ -417,7 +417,10 @@ class EpsacController:
         t0 = time.perf_counter()
         plan = self._plan
         z = self._z.copy()
-        yv = np.asarray(y, dtype=float)
+        try:
+            yv = np.asarray(y, dtype=float)
+        except (TypeError, ValueError):
+            yv = as_vector("y", y, plan.cfg.n_y)  # raises with the reason
         if yv.shape != (plan.cfg.n_y,):
             as_vector("y", y, plan.cfg.n_y)  # raises with the reason
         z[plan.sl_y] = yv
@@ -642,7 +645,8 @@ class EpsacController:
     def _reference_rows(self, r: ArrayLike) -> FloatArray:
         plan = self._plan
         n_y = plan.cfg.n_y
-        ref = r if isinstance(r, np.ndarray) else as_array("r", r)
+        # a float array as it is; anything else (lists, arrays of other kinds) converted
+        ref = r if isinstance(r, np.ndarray) and r.dtype.kind == "f" else as_array("r", r)
         if ref.shape == (n_y,):
             return ref[plan.row_out]
         if ref.ndim == 2 and ref.shape[1] == n_y and ref.shape[0] >= 1:

@@ -79,6 +79,10 @@ def test_clipping_saturates_and_reports_the_request():
         ([0.0, 0.0], [np.inf, 0.0], "r"),
         ([0.0, 0.0], [[0.0, 0.0, 0.0]], "r"),
         ([0.0, 0.0], "up", "r"),
+        (["a", "b"], [0.0, 0.0], "y"),
+        ([[0.0], [0.0, 1.0]], [0.0, 0.0], "y"),
+        ([0.0, 0.0], np.array(["a", "b"]), "r"),
+        ([0.0, 0.0], np.array([[0.0, "a"]]), "r"),
     ],
 )
 def test_bad_input_is_refused_and_changes_nothing(y, r, field):
