@@ -113,15 +113,12 @@ def as_float_tuple(
     positive: bool = False,
     nonneg: bool = False,
     allow_inf: bool = False,
-    allow_empty: bool = False,
 ) -> tuple[float, ...]:
     """``value`` as a tuple of floats (each checked as :func:`as_float`, named
     ``name[k]``), of length ``size`` when given."""
     if not is_sequence(value):
         raise ValueError(f"{name}: expected a sequence of numbers, got {value!r}")
     items = tuple(value)  # type: ignore[arg-type]
-    if not items and allow_empty:
-        return ()
     if size is not None and len(items) != size:
         raise ValueError(f"{name}: expected {size} values, got {len(items)}")
     if not items:
