@@ -44,6 +44,9 @@ def _window(text: str) -> tuple[float, float]:
             f"expected T0:T1 in seconds (e.g. 10.5:12.5), got {text!r}") from None
     if not t1 > t0 or t0 < 0:
         raise argparse.ArgumentTypeError(f"expected 0 <= T0 < T1, got {text!r}")
+    if not t1 * 1e9 < 2.0**63:  # inf, or past what a bag's int64 ns stamps can hold
+        raise argparse.ArgumentTypeError(
+            f"expected finite times below 9.2e9 s (bag stamps are int64 ns), got {text!r}")
     return t0, t1
 
 

@@ -50,6 +50,8 @@ def test_help(sub, capsys):
     (["metrics", "/nonexistent/bag"], "/nonexistent/bag: not a bag directory"),
     (["report", "/nonexistent"], "metrics.json: cannot read"),
     (["metrics", "x", "--window", "3:1"], "expected 0 <= T0 < T1"),
+    (["metrics", "x", "--window", "0:inf"], "expected finite times"),
+    (["metrics", "x", "--window", "0:1e300"], "expected finite times"),
     (["frobnicate"], "invalid choice"),
 ])
 def test_errors_are_one_line(argv, needle, capsys):
