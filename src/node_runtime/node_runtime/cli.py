@@ -128,23 +128,10 @@ def cmd_node_list(cli: _Cli, args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _names_and_types(tokens: list[Any], kinds: tuple[Any, ...]) -> dict[str, set[str]]:
-    from .embedded.keyexpr import ros_type_name
-
-    out: dict[str, set[str]] = {}
-    for t in tokens:
-        if t.kind in kinds:
-            try:
-                out.setdefault(t.topic, set()).add(ros_type_name(t.type_name))
-            except ValueError:
-                out.setdefault(t.topic, set()).add(t.type_name)
-    return out
-
-
 def cmd_topic_list(cli: _Cli, args: argparse.Namespace) -> int:
-    from .embedded.liveliness import EntityKind
+    from .embedded.liveliness import EntityKind, names_and_types
 
-    topics = _names_and_types(cli.snapshot(args.timeout),
+    topics = names_and_types(cli.snapshot(args.timeout),
                               (EntityKind.PUBLISHER, EntityKind.SUBSCRIPTION))
     for name in sorted(topics):
         if _hidden(name) and not args.include_hidden_topics:
@@ -154,9 +141,9 @@ def cmd_topic_list(cli: _Cli, args: argparse.Namespace) -> int:
 
 
 def cmd_service_list(cli: _Cli, args: argparse.Namespace) -> int:
-    from .embedded.liveliness import EntityKind
+    from .embedded.liveliness import EntityKind, names_and_types
 
-    services = _names_and_types(cli.snapshot(args.timeout), (EntityKind.SERVICE,))
+    services = names_and_types(cli.snapshot(args.timeout), (EntityKind.SERVICE,))
     for name in sorted(services):
         if _hidden(name) and not args.include_hidden_services:
             continue

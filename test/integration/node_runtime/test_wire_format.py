@@ -15,7 +15,13 @@ from node_runtime.embedded import Node, QoSProfile
 from node_runtime.embedded import attachment as att
 from node_runtime.embedded.clock import Duration
 from node_runtime.embedded.keyexpr import dds_type_name, ros_type_name, topic_keyexpr
-from node_runtime.embedded.liveliness import EntityKind, Token, entity_gid, mangle
+from node_runtime.embedded.liveliness import (
+    EntityKind,
+    Token,
+    entity_gid,
+    mangle,
+    names_and_types,
+)
 from node_runtime.embedded.messages import get_message, get_service, type_hash
 from node_runtime.embedded.qos import (
     DurabilityPolicy,
@@ -126,6 +132,22 @@ def test_endpoint_tokens_match_the_design_doc_examples(kind, node, topic, type_n
     parsed = Token.parse(expected)
     assert parsed == token
     assert parsed.node_fqn == f"/{node}"
+
+
+def test_names_and_types_from_tokens() -> None:
+    def token(kind, topic, dds_type):
+        return Token.for_endpoint(domain_id=0, zid=ZID, node_id=0, entity_id=1, kind=kind,
+                                  namespace="/", node_name="n", topic=topic,
+                                  type_name=dds_type, type_hash=STRING_HASH,
+                                  qos=QoSProfile(depth=10))
+    tokens = [token(EntityKind.PUBLISHER, "/chatter", "std_msgs::msg::dds_::String_"),
+              token(EntityKind.SUBSCRIPTION, "/chatter", "foreign_type"),
+              token(EntityKind.SERVICE, "/add", "example_interfaces::srv::dds_::AddTwoInts_"),
+              Token(0, ZID, 0, 0, EntityKind.NODE, "/", "n")]
+    assert names_and_types(tokens, (EntityKind.PUBLISHER, EntityKind.SUBSCRIPTION)) == \
+        {"/chatter": {"std_msgs/msg/String", "foreign_type"}}
+    assert names_and_types(tokens, (EntityKind.SERVICE,)) == \
+        {"/add": {"example_interfaces/srv/AddTwoInts"}}
 
 
 def test_namespaces_and_enclaves_are_mangled() -> None:

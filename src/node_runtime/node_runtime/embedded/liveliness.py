@@ -13,13 +13,15 @@ namespace ``/`` is ``%``); ``qos`` is :func:`qos.qos_to_keyexpr`.
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Container, Iterable
 from dataclasses import dataclass
 from enum import StrEnum
 
+from .keyexpr import ros_type_name
 from .qos import QoSProfile, qos_from_keyexpr, qos_to_keyexpr
 
 __all__ = ["ADMIN_SPACE", "EntityKind", "Token", "demangle", "entity_gid", "mangle",
-           "subscription_keyexpr"]
+           "names_and_types", "subscription_keyexpr"]
 
 ADMIN_SPACE = "@ros2_lv"
 
@@ -127,3 +129,16 @@ class Token:
                      enclave: str = "/") -> Token:
         return cls(domain_id, zid, node_id, entity_id, kind, namespace, node_name, enclave,
                    topic, type_name, type_hash, qos_to_keyexpr(qos))
+
+
+def names_and_types(tokens: Iterable[Token], kinds: Container[EntityKind]) -> dict[str, set[str]]:
+    """Topic (or service) name -> the ROS type names of the endpoint tokens of ``kinds``; a
+    type that is not a ROS 2 DDS type name is kept as the token spells it."""
+    out: dict[str, set[str]] = {}
+    for t in tokens:
+        if t.kind in kinds:
+            try:
+                out.setdefault(t.topic, set()).add(ros_type_name(t.type_name))
+            except ValueError:
+                out.setdefault(t.topic, set()).add(t.type_name)
+    return out

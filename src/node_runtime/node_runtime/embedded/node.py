@@ -10,7 +10,7 @@ from __future__ import annotations
 import copy
 import threading
 import weakref
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from typing import Any
 
 from .clock import Clock, Duration, ROSClock, Time
@@ -26,8 +26,7 @@ from .exceptions import (
     ParameterUninitializedException,
 )
 from .executor import Timer, run_callback
-from .keyexpr import ros_type_name
-from .liveliness import EntityKind, Token
+from .liveliness import EntityKind, Token, names_and_types
 from .logger import RcutilsLogger
 from .messages import get_message, get_service
 from .names import (
@@ -370,15 +369,9 @@ class Node:
         seen = {(t.node_name, t.namespace) for t in self._context.graph.tokens(EntityKind.NODE)}
         return sorted(seen)
 
-    def _names_and_types(self, kinds: Iterable[EntityKind]) -> list[tuple[str, list[str]]]:
-        out: dict[str, set[str]] = {}
-        for kind in kinds:
-            for t in self._context.graph.tokens(kind):
-                try:
-                    out.setdefault(t.topic, set()).add(ros_type_name(t.type_name))
-                except ValueError:
-                    out.setdefault(t.topic, set()).add(t.type_name)
-        return sorted((k, sorted(v)) for k, v in out.items())
+    def _names_and_types(self, kinds: tuple[EntityKind, ...]) -> list[tuple[str, list[str]]]:
+        found = names_and_types(self._context.graph.tokens(), kinds)
+        return sorted((k, sorted(v)) for k, v in found.items())
 
     def get_topic_names_and_types(self) -> list[tuple[str, list[str]]]:
         return self._names_and_types((EntityKind.PUBLISHER, EntityKind.SUBSCRIPTION))
