@@ -194,7 +194,8 @@ class LqrController:
         )
 
     def reconfigure(self, **fields: Any) -> None:
-        """Change fields at run time; the integrators are kept (bumpless in ``z``).
+        """Change fields at run time; the integrators are kept (bumpless in ``z``), or
+        zeroed if the number of tracked outputs changes.
 
         A refused change raises ``ValueError`` naming the field; nothing changes.
         """
