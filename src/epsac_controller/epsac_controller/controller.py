@@ -201,25 +201,16 @@ class _Plan:
             cfg.output_bound_weight,
         )
         H = solidary_hessian(self.G, self.penalty)
-        scale = float(np.mean(np.diag(H)))  # the moves' scale (slack weights excluded)
         slack = range(self.cons.n_U, self.cons.n_x)
-        self.qp = FixedQp(
-            self.cons.hessian(H), self.cons.A, cfg.qp_eps, cfg.qp_max_iter, scale, slack
-        )
+        self.qp = FixedQp(self.cons.hessian(H), self.cons.A, cfg.qp_eps, cfg.qp_max_iter, slack)
         self.qp.precompute(self.cons.can_lower, self.cons.can_upper)
         if cfg.strategy == "selfish":
             M, E = selfish_system(self.G, cfg.N1, cfg.N2, cfg.Nu, cfg.pairing, self.penalty)
             M_x, self.game_E, self.game_c, var_owner, row_owner = self.cons.game(
                 M, E, cfg.pairing
             )
-            scales = {}
-            for i, j in enumerate(cfg.pairing):
-                G_ij = self.G[self.rows[i], self.cols[j]]
-                own = G_ij.T @ G_ij + self.penalty[self.cols[j], self.cols[j]]
-                scales[j] = float(np.mean(np.diag(own)))
             self.game = NashGame(
-                M_x, self.cons.A, var_owner, row_owner, scales, cfg.qp_eps, cfg.qp_max_iter,
-                slack,
+                M_x, self.cons.A, var_owner, row_owner, cfg.qp_eps, cfg.qp_max_iter, slack
             )
             self.game.precompute(self.cons.can_lower, self.cons.can_upper)
 

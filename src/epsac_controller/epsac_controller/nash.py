@@ -98,7 +98,6 @@ class NashGame:
             variables' own bounds (``B[:n] = I``).
         var_owner: Player owning each variable (``n`` entries).
         row_owner: Player owning each row (``m`` entries).
-        scale: Per player, the objective scale used for its OSQP problem.
         eps, max_qp_iter: OSQP settings.
         slack: Indices of the slack variables (soft output bounds).
     """
@@ -109,7 +108,6 @@ class NashGame:
         B: FloatArray,
         var_owner: Sequence[int],
         row_owner: Sequence[int],
-        scale: dict[int, float],
         eps: float,
         max_qp_iter: int,
         slack: Sequence[int] = (),
@@ -135,7 +133,7 @@ class NashGame:
             self.own[j], self.rows[j] = own, rows
             own_slack = [k for k, v in enumerate(own.tolist()) if v in set(slack)]
             self.qps[j] = FixedQp(
-                P_j, self.B_own[np.ix_(rows, own)], eps, max_qp_iter, scale[j], own_slack
+                P_j, self.B_own[np.ix_(rows, own)], eps, max_qp_iter, own_slack
             )
         self.kkt = KktActiveSet(self.M, self.B, self.B_own, metric)
         self.n, self.m = n, m

@@ -29,8 +29,10 @@ these problems — Hessians of ~1e-4 in absolute terms — keeps ADMM running fo
 of iterations at tight tolerances even for two variables (replayed by
 ``benchmarks/bench_controllers.py``). The exact answer comes from step 3's certificate,
 so ADMM only has to identify the active set: the duality-gap test is off and ``eps``
-(``EpsacConfig.qp_eps``, default 1e-6) is moderate. The objective is divided
-by the mean of ``diag P`` (OSQP's tolerances are absolute; the minimiser is unchanged).
+(``EpsacConfig.qp_eps``, default 1e-6) is moderate. The objective is divided by the
+mean of ``diag P`` over the variables that are not slacks (OSQP's tolerances are
+absolute; the minimiser is unchanged; the slacks' weights ``ρ`` would set the scale
+otherwise).
 """
 
 from __future__ import annotations
@@ -114,9 +116,9 @@ class FixedQp:
         A: Constraint matrix (dense, ``m × n``).
         eps: OSQP's ``eps_abs`` and ``eps_rel``.
         max_iter: OSQP's iteration limit.
-        scale: The objective is divided by it for OSQP (default: mean of ``diag P``).
         slack: Indices of slack variables (soft constraints), for
-            :meth:`feasible_point`.
+            :meth:`feasible_point`; the objective is divided by the mean of ``diag P``
+            over the other variables for OSQP.
     """
 
     def __init__(
@@ -125,7 +127,6 @@ class FixedQp:
         A: FloatArray,
         eps: float,
         max_iter: int,
-        scale: float | None = None,
         slack: Sequence[int] = (),
     ) -> None:
         P = np.asarray(P, dtype=float)
@@ -148,7 +149,7 @@ class FixedQp:
         #: Whether steps 2 of the module docstring run (tests and benchmarks turn it off).
         self.use_active_set = True
         self.max_active_set_tries = ACTIVE_SET_TRIES
-        self._sigma = float(np.mean(np.diag(P))) if scale is None else float(scale)
+        self._sigma = float(np.mean(np.delete(np.diag(P), self.slack)))
         self._last: Candidate | None = None  # the last certified solution
         self._warm: tuple[FloatArray, FloatArray] | None = None  # OSQP's last (x, y)
         self._solver = osqp.OSQP()
