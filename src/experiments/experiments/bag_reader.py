@@ -72,14 +72,6 @@ class RawTopic:
         width = int(self.lengths[0])
         return self.buffer[self.starts[:, None] + np.arange(width)]
 
-    def blob(self) -> bytes:
-        """All payloads concatenated, in order (computed once)."""
-        if not hasattr(self, "_blob"):
-            view = self.buffer.data
-            self._blob = b"".join([view[s:s + n] for s, n in zip(
-                self.starts.tolist(), self.lengths.tolist(), strict=True)])
-        return self._blob
-
 
 def _from_list(msgtype: str, items: list[tuple[int, bytes]]) -> RawTopic:
     items.sort(key=lambda it: it[0])

@@ -23,7 +23,6 @@ __all__ = [
     "plot_control",
     "plot_outputs",
     "scenario_figure_tasks",
-    "scenario_figures",
 ]
 
 _DEG = 180.0 / np.pi
@@ -188,13 +187,3 @@ def draw_figures(tasks: Sequence[FigureTask], *, jobs: int = 1) -> list[Path]:
     finally:
         _TASKS.clear()
 
-
-def scenario_figures(stem: str, runs: Sequence[FigureRun], out_dir: str | Path, *,
-                     title: str, zoom: tuple[float, float] | None,
-                     limits: tuple[tuple[float, float], tuple[float, float]] | None,
-                     numbers: Sequence[int] | None = None,
-                     outputs_only: bool = False) -> list[Path]:
-    """Draw the figures of :func:`scenario_figure_tasks` here and now."""
-    return draw_figures(scenario_figure_tasks(stem, runs, out_dir, title=title, zoom=zoom,
-                                              limits=limits, numbers=numbers,
-                                              outputs_only=outputs_only))
