@@ -16,6 +16,7 @@ import math
 from collections.abc import Callable
 
 from heli_sim.params import HeliParams
+from heli_sim.validation import as_int
 
 __all__ = ["StepFunction", "make_rk4_step"]
 
@@ -46,8 +47,7 @@ def make_rk4_step(
     Returns:
         The step function, operating on Python floats.
     """
-    if substeps < 1:
-        raise ValueError(f"substeps: must be >= 1, got {substeps}")
+    n = as_int("substeps", substeps, minimum=1, strict=True)
     p = params
     ml2 = p.m_heli * p.l_cm**2
     two_ml2 = 2.0 * ml2
@@ -56,10 +56,9 @@ def make_rk4_step(
     j_y0 = p.J_eqy
     b_p, b_y = p.B_p, p.B_y
     k_pp, k_py, k_yp, k_yy = p.K_pp, p.K_py, p.K_yp, p.K_yy
-    h = ts / substeps
+    h = ts / n
     h2 = 0.5 * h
     h6 = h / 6.0
-    n = int(substeps)
     cos, sin = math.cos, math.sin
     lo, hi = pitch_limits if pitch_limits is not None else (-math.inf, math.inf)
     has_stops = pitch_limits is not None

@@ -70,3 +70,10 @@ def test_rk4_converges_at_fourth_order(reference_solution) -> None:
 def test_step_function_rejects_zero_substeps() -> None:
     with pytest.raises(ValueError, match=r"^substeps"):
         make_rk4_step(parameter_set("table_i"), TS, 0)
+
+
+@pytest.mark.parametrize("substeps", [2.5, 1.0, True, "2"])
+def test_step_function_rejects_non_integer_substeps(substeps: object) -> None:
+    # 2.5 ran two steps of Ts / 2.5: 0.8 Ts per sample.
+    with pytest.raises(ValueError, match=r"^substeps"):
+        make_rk4_step(parameter_set("table_i"), TS, substeps)  # type: ignore[arg-type]
