@@ -230,12 +230,9 @@ def encode_diagnostic_array(stamp_ns: int, level: int, name: str, message: str,
     cache = _cache if _cache is not None else {}
     parts = [b"\x00\x01\x00\x00",
              struct.pack("<iI", stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)]
-    pos = 12  # absolute; alignment is relative to 4, which is itself 4-aligned
-    head = [frame_id]
-    for text in head:
-        enc = _cdr_string(text)
-        parts.append(enc)
-        pos += len(enc)
+    enc = _cdr_string(frame_id)  # at 12: 4-aligned already
+    parts.append(enc)
+    pos = 12 + len(enc)  # absolute; alignment is relative to 4, which is itself 4-aligned
     pad = -pos & 3
     parts.append(_PADS[pad] + _U32.pack(1) + struct.pack("<B", level))  # status[] length, level
     pos += pad + 5

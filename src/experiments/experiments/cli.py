@@ -28,9 +28,8 @@ class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line: ``heli-experiments: error: ...``."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        where = self.prog if self.prog != PROG else PROG
-        print(f"{PROG}: error: {message}" + (f" (in '{where}'; see --help)"
-                                              if where != PROG else " (see --help)"),
+        print(f"{PROG}: error: {message}" + (f" (in '{self.prog}'; see --help)"
+                                              if self.prog != PROG else " (see --help)"),
               file=sys.stderr)
         raise SystemExit(2)
 

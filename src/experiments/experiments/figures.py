@@ -186,4 +186,3 @@ def draw_figures(tasks: Sequence[FigureTask], *, jobs: int = 1) -> list[Path]:
         return list(fork_map(_draw_one, len(tasks), jobs))
     finally:
         _TASKS.clear()
-

@@ -186,9 +186,7 @@ def build_controller(spec: ControllerSpec, scenario: Scenario) -> tuple[Any, dic
         else:  # the validator only lets the known types through
             raise ScenarioError(scenario.source, f"controllers[{index}].type",
                                 f"unknown controller type {spec.type!r}")
-    except TypeError as err:  # an unknown keyword argument
-        raise refuse(f"{spec.name}: {err}", error=str(err)) from None
-    except ValueError as err:
+    except (TypeError, ValueError) as err:  # TypeError: an unknown keyword argument
         raise refuse(f"{spec.name}: {err}", error=str(err)) from None
     return controller, plain(config.as_dict())
 
