@@ -16,7 +16,7 @@ the decision vector ``x`` (the moves ``U``, then the slacks of soft output bound
 Every player's problem is a strictly convex QP, so these conditions are necessary and
 sufficient: a point that satisfies them *is* the QP's minimiser, or an equilibrium. For a
 guessed active set ``A`` (which rows hold at which bound) they are one linear system,
-solved by :meth:`KktActiveSet.certify`, which then checks the rest — primal feasibility
+solved by :meth:`KktActiveSet.certify_set`, which then checks the rest — primal feasibility
 and the multipliers' signs, each to ``1e-9`` relative to the magnitudes involved (and
 ``1e-9`` absolute for the rows, none for the multipliers: EPSAC's gradients are ~1e-9
 in its flattest directions) — and
@@ -281,21 +281,11 @@ class KktActiveSet:
         return len(sets)
 
     # ------------------------------------------------------------------ certificate
-    def certify(
-        self,
-        b: FloatArray,
-        lower: FloatArray,
-        upper: FloatArray,
-        at_lower: BoolArray,
-        at_upper: BoolArray,
-    ) -> Candidate:
-        """Solve the conditions with the rows ``at_lower``/``at_upper`` held; certify."""
-        return self.certify_set(self._entry(at_lower, at_upper), b, lower, upper)
-
     def certify_set(
         self, entry: _Set, b: FloatArray, lower: FloatArray, upper: FloatArray
     ) -> Candidate:
-        """:meth:`certify` for a set already looked up (``Candidate._set``)."""
+        """Solve the conditions with the rows of ``entry`` (a set looked up by
+        :meth:`_entry`, or ``Candidate._set``) held at their bounds; certify."""
         data = (b, lower, upper)
         if entry.kkt is None:
             return Candidate(self, entry, np.zeros(self.n + entry.act.size), data, False)

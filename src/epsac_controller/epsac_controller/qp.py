@@ -99,14 +99,6 @@ class QpResult:
     active_set_tries: int
     candidate: Candidate | None = None
 
-    @property
-    def residual(self) -> float:
-        """KKT residual of ``x`` in units of ``x``: 0 for ``"interior"``, rounding when
-        certified, ``nan`` otherwise (computed when read)."""
-        if self.candidate is not None:
-            return self.candidate.residual
-        return 0.0 if self.status == "interior" else float("nan")
-
 
 class FixedQp:
     """``min ½xᵀPx + qᵀx  s.t.  l ≤ Ax ≤ u`` with ``P ≻ 0`` and ``A`` fixed.
