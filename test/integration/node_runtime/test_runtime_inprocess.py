@@ -143,6 +143,7 @@ def test_services_async_sync_and_missing(context, spin) -> None:
                           lambda req, res: (setattr(res, "sum", req.a + req.b), res)[1])
     client = caller.create_client(AddTwoInts, "add_two_ints")
     assert client.wait_for_service(3.0)
+    assert client.service_is_ready()
     # no executor needed for the blocking call when the server spins elsewhere:
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(server)
@@ -160,6 +161,7 @@ def test_services_async_sync_and_missing(context, spin) -> None:
         spinner.join(3)
     nobody = caller.create_client(AddTwoInts, "nobody_home")
     assert not nobody.wait_for_service(0.2)
+    assert not nobody.service_is_ready()
     with pytest.raises(TimeoutError):
         nobody.call(AddTwoInts.Request(a=1, b=1), timeout_sec=2.0)
     with pytest.raises(TypeError):

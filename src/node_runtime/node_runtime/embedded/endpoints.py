@@ -400,8 +400,7 @@ class Client(_Endpoint):
         return self._name
 
     def service_is_ready(self) -> bool:
-        return any(t.topic == self._name and t.type_hash == self._type_hash
-                   for t in self._context.graph.tokens(EntityKind.SERVICE))
+        return self._count_matching(EntityKind.SERVICE) > 0
 
     def wait_for_service(self, timeout_sec: float | None = None) -> bool:
         name, h = self._name, self._type_hash
