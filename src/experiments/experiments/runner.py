@@ -17,7 +17,7 @@ import dataclasses
 import math
 import re
 import time
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -111,6 +111,16 @@ class RunResult:
         }
 
 
+def _named_key(keys: Iterable[str], error: str) -> str | None:
+    """The key an error message of a configuration names: the longest of ``keys`` that
+    starts the message (``"N2: must be >= 1"``), or the quoted one of an unknown keyword
+    argument; ``None`` if neither."""
+    names = sorted((k for k in keys if re.match(rf"{re.escape(k)}\b", error)), key=len,
+                   reverse=True)
+    quoted = re.search(r"keyword argument '(\w+)'", error)
+    return names[0] if names else (quoted.group(1) if quoted else None)
+
+
 def build_plant(scenario: Scenario) -> tuple[Any, dict[str, Any]]:
     """The :class:`heli_sim.HeliPlant` of ``scenario`` and its full description.
 
@@ -123,7 +133,10 @@ def build_plant(scenario: Scenario) -> tuple[Any, dict[str, Any]]:
     try:
         params = parameter_set(spec.parameter_set, **dict(spec.overrides))
     except (ValueError, KeyError, TypeError) as err:
-        raise ScenarioError(scenario.source, "plant.overrides", str(err).strip("'\"")) from None
+        reason = str(err).strip("'\"")
+        key = _named_key(spec.overrides, reason)
+        raise ScenarioError(scenario.source, "plant.overrides", reason, scenario.line_of(
+            "plant", "overrides", *(() if key is None else (key,)))) from None
     kwargs: dict[str, Any] = {"Ts": scenario.Ts}
     if spec.v_min is not None:
         kwargs["v_min"] = spec.v_min
@@ -133,7 +146,9 @@ def build_plant(scenario: Scenario) -> tuple[Any, dict[str, Any]]:
         config = PlantConfig(**kwargs)
         plant = HeliPlant(params, config, x0=list(scenario.initial_state))
     except ValueError as err:
-        raise ScenarioError(scenario.source, "plant", str(err)) from None
+        key = _named_key(("v_min", "v_max"), str(err))
+        raise ScenarioError(scenario.source, "plant", str(err), scenario.line_of(
+            "plant", *(() if key is None else (key,)))) from None
     description = {
         "parameter_set": spec.parameter_set,
         "params": params.as_dict(),
@@ -158,11 +173,8 @@ def build_controller(spec: ControllerSpec, scenario: Scenario) -> tuple[Any, dic
     def refuse(reason: str, key: str | None = None, error: str = "") -> ScenarioError:
         """A refusal naming the parameter (and its line) when the error names one."""
         path: tuple[str | int, ...] = ("controllers", index, "params")
-        if key is None:  # a configuration's message starts with the field's name ...
-            names = sorted((k for k in params if re.match(rf"{re.escape(k)}\b", error)),
-                           key=len, reverse=True)
-            quoted = re.search(r"keyword argument '(\w+)'", error)  # ... or quotes it
-            key = names[0] if names else (quoted.group(1) if quoted else None)
+        if key is None:
+            key = _named_key(params, error)
         if key is not None:
             path = (*path, key)
         return ScenarioError(scenario.source, field + (f".{key}" if key else ""), reason,

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from experiments.runner import build_controller, run_controller, run_name
+from experiments.runner import build_controller, build_plant, run_controller, run_name
 from experiments.scenario import ControllerSpec, ScenarioError, load_scenario, scenario_from_mapping
 
 
@@ -137,3 +137,15 @@ def test_refused_plant_override(smoke):
         run_controller(sc, sc.controllers[0])
     assert info.value.field == "plant.overrides"
     assert "m_heli" in str(info.value)
+
+
+@pytest.mark.parametrize("override", ["m_heli: -1.0", "foo: 1.0"])
+def test_refused_plant_override_has_its_line(write_scenario, minimal_text, override):
+    text = minimal_text.replace("  parameter_set: identified\n",
+                                f"  parameter_set: identified\n  overrides:\n    {override}\n")
+    sc = load_scenario(write_scenario(text))
+    with pytest.raises(ScenarioError) as info:
+        build_plant(sc)
+    assert info.value.field == "plant.overrides"
+    assert info.value.line == 7
+    assert f"{sc.source}:7: plant.overrides: {override.split(':')[0]}" in str(info.value)
