@@ -44,6 +44,7 @@ from .qos import (
     ReliabilityPolicy,
     as_profile,
     qos_profile_parameter_events,
+    qos_profile_parameters,
     qos_profile_services_default,
 )
 
@@ -658,7 +659,7 @@ class Node:
 
     # -- parameter services (rcl_interfaces) --------------------------------------------
     def _start_parameter_services(self) -> None:
-        qos = QoSProfile(depth=1000)
+        qos = qos_profile_parameters
         self.create_service(_srv("GetParameters"), "~/get_parameters", self._srv_get,
                             qos_profile=qos)
         self.create_service(_srv("GetParameterTypes"), "~/get_parameter_types",
