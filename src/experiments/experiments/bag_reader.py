@@ -223,9 +223,7 @@ def read_raw_topics(path: str | Path, topics: Sequence[str], *,
     not handle (and ``exact=True``) goes through ``rosbags``' reader.
     """
     path = Path(path)
-    if not path.is_dir():
-        raise BagError(f"{path}: not a bag directory (expected a directory with metadata.yaml)")
-    if not exact:
+    if not exact:  # not a directory: no files here, and _open_reader refuses it
         files = _mcap_files(path)
         if files is not None:
             fast = _read_mcap_fast(files, topics)
