@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 from .keyexpr import ros_type_name
+from .names import fully_qualified_name
 from .qos import QoSProfile, qos_from_keyexpr, qos_to_keyexpr
 
 __all__ = ["ADMIN_SPACE", "EntityKind", "Token", "demangle", "entity_gid", "mangle",
@@ -88,8 +89,7 @@ class Token:
 
     @property
     def node_fqn(self) -> str:
-        return f"/{self.node_name}" if self.namespace == "/" else \
-            f"{self.namespace}/{self.node_name}"
+        return fully_qualified_name(self.namespace, self.node_name)
 
     @property
     def qos_profile(self) -> QoSProfile | None:
