@@ -271,10 +271,10 @@ def _decode_joint_states(raw: RawTopic, exact: bool, topic: str) -> dict[str, np
                 out = decode_fixed(rows, layout)
     if out is not None and layout is not None:
         index = _joint_index(list(layout.names), topic)
-        pos = out["position"]
-        vel = out["velocity"] if out["velocity"].shape[1] else np.full((n, pos.shape[1]), np.nan)
-        return {"stamp_ns": out["stamp_ns"], "position": pos[:, index],
-                "velocity": vel[:, index]}
+        pos = _joint_values(out["position"], index, topic, "position")
+        vel = (_joint_values(out["velocity"], index, topic, "velocity")
+               if out["velocity"].shape[1] else np.full((n, 2), np.nan))
+        return {"stamp_ns": out["stamp_ns"], "position": pos, "velocity": vel}
     ts = typestore()
     stamps = np.empty(n, dtype=np.int64)
     pos = np.full((n, 2), np.nan)
@@ -283,9 +283,9 @@ def _decode_joint_states(raw: RawTopic, exact: bool, topic: str) -> dict[str, np
         msg = ts.deserialize_cdr(raw.message(i), raw.msgtype)
         stamps[i] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         index = _joint_index(list(msg.name), topic)
-        pos[i] = np.asarray(msg.position)[index]
+        pos[i] = _joint_values(np.asarray(msg.position), index, topic, "position")
         if len(msg.velocity):
-            vel[i] = np.asarray(msg.velocity)[index]
+            vel[i] = _joint_values(np.asarray(msg.velocity), index, topic, "velocity")
     return {"stamp_ns": stamps, "position": pos, "velocity": vel}
 
 
@@ -295,6 +295,14 @@ def _joint_index(names: list[str], topic: str) -> list[int]:
     except ValueError:
         raise BagError(f"{topic}: joint names {names} do not include"
                        f" {list(JOINT_NAMES)}") from None
+
+
+def _joint_values(values: np.ndarray, index: list[int], topic: str, field: str) -> np.ndarray:
+    """``values[..., index]`` (the joints' entries), refusing too few values for the names."""
+    if values.shape[-1] <= max(index):
+        raise BagError(f"{topic}: {field} has {values.shape[-1]} values, fewer than the"
+                       f" joint names it goes with")
+    return values[..., index]
 
 
 def _decode_arrays(raw: RawTopic, exact: bool, topic: str, width: int = 2) -> np.ndarray:

@@ -253,6 +253,36 @@ def test_missing_topic_and_not_a_bag(tmp_path):
         read_run_bag(tmp_path / "empty")
 
 
+@pytest.mark.parametrize(("positions", "velocities", "field"),
+                         [(1, 0, "position"), (2, 1, "velocity")])
+def test_joint_states_with_too_few_values_are_refused_by_name(tmp_path, positions,
+                                                              velocities, field):
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    ts = typestore()
+    T = ts.types
+    JS, F64 = T["sensor_msgs/msg/JointState"], T["std_msgs/msg/Float64MultiArray"]
+    header = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=0),
+                                      frame_id="")
+    with Writer(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = {t: w.add_connection(t, TOPIC_TYPES[t], typestore=ts)
+             for t in ("/joint_states", "/setpoint", "/motor_voltages")}
+        for k in range(3):
+            ns = k * 10_000_000
+            w.write(c["/joint_states"], ns, ts.serialize_cdr(JS(
+                header=header, name=["pitch", "yaw"], position=np.zeros(positions),
+                velocity=np.zeros(velocities), effort=np.zeros(0)), JS.__msgtype__))
+            w.write(c["/setpoint"], ns, ts.serialize_cdr(JS(
+                header=header, name=["pitch", "yaw"], position=np.zeros(2),
+                velocity=np.zeros(0), effort=np.zeros(0)), JS.__msgtype__))
+            w.write(c["/motor_voltages"], ns, ts.serialize_cdr(F64(
+                layout=T["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0),
+                data=np.zeros(2)), F64.__msgtype__))
+    for exact in (False, True):
+        with pytest.raises(BagError, match=f"/joint_states: {field} has"):
+            read_run_bag(tmp_path / "bag", exact=exact)
+
+
 def test_a_bag_is_never_overwritten_and_a_failed_write_leaves_nothing(smoke_out, tmp_path):
     data = read_run_bag(_bag(smoke_out))
     target = tmp_path / "bag"
