@@ -10,9 +10,10 @@ free port:
   message just before ``publish()`` (``CLOCK_MONOTONIC`` is system-wide);
 * ping-pong: a 100 Hz loop; the other process echoes every message back; round trip.
 
-"ours" is the node runtime end to end (rclpy-style message, CDR via rosbags, attachment,
-deserialisation, hop to the spinning thread, user callback). "raw" is Zenoh put/subscribe
-of a payload of the same size with a direct callback on Zenoh's network thread
+"ours" is the node runtime end to end (rclpy-style message, CDR by the generated codecs of
+``embedded/cdr.py``, attachment, deserialisation, hop to the spinning thread, user
+callback). "raw" is Zenoh put/subscribe of a payload of the same size with a direct
+callback on Zenoh's network thread
 (``Callback(indirect=False)``, the fastest Python delivery, the floor we add to);
 "raw-cb" the same with zenoh-python's default callback (run by its dispatch thread, what
 ``declare_subscriber(key, callback)`` gives). The first 5% of each round are warm-up
