@@ -10,7 +10,9 @@ readable form):
    base scenario ``u_base(t+k|t) = u(t−1)`` (eq 3): ``x_base = Φ s(t) + Γ ū``, noise
    ``n̂ = Ψ · history`` (:mod:`~epsac_controller.noise`);
 4. optimise the moves ``U`` (eqs 5-12) for the configured strategy and constraint mode;
-5. apply ``u(t) = u(t−1) + U_j[0]``, saturated to the input range (and slew limits).
+5. apply ``u(t) = u(t−1) + U_j[0]``, saturated to the input range and the slew limits
+   (the range wins where ``u(t−1)`` lies beyond the slew limit's reach of it:
+   :func:`slew_window`).
 
 Steps 1-3 are affine in ``z = [s(t−1), history(t−1), u(t−1), y(t), 1]``; the controller
 evaluates them as one precomputed matrix product ``W z``, where ``W`` is built once per
@@ -57,9 +59,22 @@ from epsac_controller.prediction import (
 from epsac_controller.qp import INFTY, FixedQp, QpResult
 from heli_sim.validation import as_array, as_vector
 
-__all__ = ["EpsacController", "base_update"]
+__all__ = ["EpsacController", "base_update", "slew_window"]
 
 FloatArray = NDArray[np.float64]
+
+
+def slew_window(
+    lo: FloatArray, hi: FloatArray, slew_lo: FloatArray, slew_hi: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """The range ``[lo, hi]`` within the slew window ``[slew_lo, slew_hi]``, per input.
+
+    Where the two do not meet (the last input lies outside the range by more than one
+    sample's slew, e.g. after ``reconfigure`` narrowed the range or an external
+    ``u_prev``), the range wins: the window shrinks to the range's end nearest to the
+    slew window, so the input returned is always within its range.
+    """
+    return np.minimum(np.maximum(lo, slew_lo), hi), np.maximum(np.minimum(hi, slew_hi), lo)
 
 
 def base_update(
@@ -398,8 +413,8 @@ class EpsacController:
                 what this controller returned (e.g. an external limiter), V.
 
         Returns:
-            The absolute inputs to apply over ``[t, t+1)``, V, within the input range
-            (and the slew limits).
+            The absolute inputs to apply over ``[t, t+1)``, V, within the input range,
+            and within the slew limits of ``u(t−1)`` where the range allows.
 
         Raises:
             ValueError: ``y``, ``r`` or ``u_prev`` of the wrong shape or not finite
@@ -440,8 +455,7 @@ class EpsacController:
         solve_time = time.perf_counter() - t1
 
         if plan.has_slew:
-            lo = np.maximum(plan.u_min, u_last - plan.slew)
-            hi = np.minimum(plan.u_max, u_last + plan.slew)
+            lo, hi = slew_window(plan.u_min, plan.u_max, u_last - plan.slew, u_last + plan.slew)
         else:
             lo, hi = plan.u_min, plan.u_max
         applied = np.minimum(np.maximum(requested, lo), hi)
@@ -477,8 +491,9 @@ class EpsacController:
             box_lo = (plan.u_min - u_last)[plan.col_in]
             box_hi = (plan.u_max - u_last)[plan.col_in]
         if plan.has_slew:  # the first move's slew limit, merged into its box bounds
-            box_lo[plan.first] = np.maximum(box_lo[plan.first], -plan.slew_q)
-            box_hi[plan.first] = np.minimum(box_hi[plan.first], plan.slew_q)
+            box_lo[plan.first], box_hi[plan.first] = slew_window(
+                box_lo[plan.first], box_hi[plan.first], -plan.slew_q, plan.slew_q
+            )
         lower, upper = cons.bounds(box_lo, box_hi, y_base)
         rec.bounds = (lower, upper)
         rec.sweeps, rec.residual, rec.violation = 0, 0.0, 0.0

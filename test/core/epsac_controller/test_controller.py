@@ -181,3 +181,22 @@ def test_changing_the_noise_filter_keeps_the_history():
     # the yaw filter now extrapolates the slope of its n history: the prediction moves
     assert ctrl.config.noise_d[1] == (1.0, -2.0, 1.0)
     assert np.all(np.isfinite(ctrl.diagnostics.predicted[1]))
+
+
+@pytest.mark.parametrize("strategy", ["solidary", "selfish"])
+@pytest.mark.parametrize("constraints", ["clipping", "constrained"])
+def test_a_narrowed_input_range_wins_over_the_slew_limit(strategy, constraints):
+    """The last input lies outside a narrowed range by more than one sample's slew: the
+    input goes to the range's nearest end (not one slew step towards it, still outside),
+    and the constrained problems stay consistent (certified, no fallback)."""
+    cfg = EpsacConfig(strategy=strategy, constraints=constraints, slew_rate=(10.0, 10.0))
+    ctrl = EpsacController(cfg)
+    ctrl.reset([18.05, -7.5])
+    ctrl.reconfigure(u_min=(0.0, -5.0), u_max=(15.0, 10.0))
+    v = ctrl.step([0.0, 0.0], [0.0, 0.0])
+    np.testing.assert_array_equal(v, [15.0, -5.0])
+    d = ctrl.diagnostics
+    assert d.fallback == "" and d.certified, d.as_dict()
+    # from inside the range the slew limit holds again
+    v = ctrl.step([0.0, 0.0], [0.0, 0.0])
+    assert np.all(np.abs(v - [15.0, -5.0]) <= 0.1 + 1e-12)
