@@ -23,7 +23,8 @@ class EpsacDiagnostics:
         applied: Absolute input returned and applied (saturated), V.
         predicted: Per output, the predicted outputs ``y(t+k|t)`` over ``k = N1…N2``
             for the optimised move plan (absolute, rad).
-        noise: The disturbance estimate ``n(t) = y(t) − x(t)`` per output (eq 1), rad.
+        noise: The disturbance estimate ``n(t) = y(t) − y_op − x(t)`` per output (eq 1,
+            ``x`` the model output in deviation from the operating point), rad.
         solve_time_s: Time spent computing the moves (gain product, QP or game), s.
         step_time_s: Time of the whole step, s.
         solver_status: ``"unconstrained"`` (clipping), ``"interior"`` (the unconstrained

@@ -200,3 +200,9 @@ def test_a_narrowed_input_range_wins_over_the_slew_limit(strategy, constraints):
     # from inside the range the slew limit holds again
     v = ctrl.step([0.0, 0.0], [0.0, 0.0])
     assert np.all(np.abs(v - [15.0, -5.0]) <= 0.1 + 1e-12)
+
+
+def test_noise_is_reported_in_deviation_from_the_operating_point():
+    ctrl = EpsacController(EpsacConfig(y_op=(0.1, 0.2)))
+    ctrl.step([0.1, 0.2], [0.1, 0.2])  # at the operating point, the model at rest
+    np.testing.assert_array_equal(ctrl.diagnostics.noise, [0.0, 0.0])
