@@ -64,8 +64,10 @@ OSQP_STATUS: dict[int, str] = {
     9: "non_convex",
     10: "interrupted",
     11: "unsolved",
+    -1: "data_refused",  # ours: OSQP refused the vectors (e.g. l > u), nothing solved
 }
 _SOLVED = 1
+_REFUSED = -1
 _REFINABLE = (1, 2, 7)  # solved, solved inaccurate, max iterations: worth certifying
 #: OSQP_INFTY: bounds at or beyond it mean "none".
 INFTY = 1e30
@@ -397,7 +399,9 @@ class FixedQp:
         """One OSQP solve: ``(status value, iterations, x, y)``."""
         if self._ext is not None:
             ext = self._ext
-            ext.update_data_vec(q=q / self._sigma, l=lower, u=upper)
+            if ext.update_data_vec(q=q / self._sigma, l=lower, u=upper):
+                # refused: solving now would answer the previous sample's problem
+                return _REFUSED, 0, np.full(self.n, np.nan), np.full(self.m, np.nan)
             if warm is not None:
                 ext.warm_start(warm[0], warm[1])
             ext.solve()

@@ -439,3 +439,14 @@ def test_an_unconverged_game_falls_back_to_the_solidary_qp_visibly():
             seen += 1
             assert d.fallback.startswith("nash_max_sweeps") and d.certified
     assert seen >= 1 and ctrl.fallbacks == seen
+
+
+def test_fixed_qp_reports_vectors_osqp_refuses_instead_of_solving_stale_ones():
+    """``l > u`` makes OSQP refuse the update; solving anyway answered the previous data
+    (here the setup's unconstrained problem) and said "solved"."""
+    from epsac_controller.qp import FixedQp
+
+    qp = FixedQp(np.eye(2), np.eye(2), 1e-6, 1000)
+    res = qp.solve(np.array([-5.0, 0.0]), np.array([2.0, -1.0]), np.array([1.0, 1.0]))
+    assert not res.ok and not res.certified
+    assert res.status == "data_refused"
