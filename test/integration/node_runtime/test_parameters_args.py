@@ -122,6 +122,15 @@ def test_parameter_file_parsing(tmp_path: Path) -> None:
         load_parameter_file(tmp_path / "missing.yaml")
 
 
+@pytest.mark.parametrize("value", ["", "~", "[[1, 2]]", "[1, ~]", "[{a: 1}]", "[1, a]"])
+def test_a_parameter_file_value_that_is_no_parameter_value_is_refused(
+        tmp_path: Path, value: str) -> None:
+    path = tmp_path / "p.yaml"
+    path.write_text(f"/talker:\n  ros__parameters:\n    ok: 1\n    gain: {value}\n")
+    with pytest.raises(ParameterFileError, match=r"p\.yaml.*'gain'"):
+        load_parameter_file(path)
+
+
 # -- command line -----------------------------------------------------------------------------
 
 def test_ros_args_parsing(tmp_path: Path) -> None:
@@ -147,6 +156,8 @@ def test_ros_args_parsing(tmp_path: Path) -> None:
     (["--ros-args", "--bogus"], "unknown ROS argument"),
     (["--ros-args", "--log-level", "loud"], "unknown level"),
     (["--ros-args", "-r", "chatter"], "from:=to"),
+    (["--ros-args", "-p", "gain:=[[1, 2]]"], "gain:="),
+    (["--ros-args", "-p", "gain:=[1, a]"], "gain:="),
 ])
 def test_bad_ros_args_are_refused_with_the_reason(argv: list[str], problem: str) -> None:
     with pytest.raises(RosArgsError, match=problem):

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .names import RemapRule, normalize_namespace, validate_namespace, validate_node_name
-from .parameters import load_parameter_file, match_node_key, value_from_yaml
+from .parameters import Parameter, load_parameter_file, match_node_key, value_from_yaml
 
 __all__ = ["LOG_LEVELS", "RosArgs", "RosArgsError", "parse_ros_args", "remove_ros_args"]
 
@@ -139,7 +139,12 @@ def parse_ros_args(argv: list[str] | None) -> RosArgs:
                 node, lhs = lhs.split(":", 1)
             if not lhs:
                 raise RosArgsError(f"{arg} {text}: empty parameter name")
-            out.overrides.append(("param", node or None, lhs, value_from_yaml(rhs)))
+            parsed = value_from_yaml(rhs)
+            try:
+                Parameter.Type.from_parameter_value(parsed)  # e.g. [[1, 2]], [1, a]
+            except TypeError as exc:
+                raise RosArgsError(f"{arg} {text}: {exc}") from None
+            out.overrides.append(("param", node or None, lhs, parsed))
             i += 2
         elif arg == "--params-file":
             path = Path(value(arg))

@@ -296,6 +296,12 @@ def _flatten(prefix: str, mapping: dict, out: dict[str, Any], source: str) -> No
         if isinstance(v, dict):
             _flatten(name, v, out, source)
         else:
+            if v is None:
+                raise ParameterFileError(f"{source}: parameter '{name}' has no value")
+            if isinstance(v, list) and any(x is None or isinstance(x, (dict, list))
+                                           for x in v):
+                raise ParameterFileError(f"{source}: parameter '{name}' must be a scalar or "
+                                         f"a list of scalars, got {v!r}")
             value = _normalize_yaml_value(v)
             if isinstance(value, list) and len({type(x) for x in value}) > 1:
                 raise ParameterFileError(f"{source}: parameter '{name}' mixes types in a "
@@ -307,8 +313,9 @@ def load_parameter_file(path: str | Path) -> list[tuple[str, dict[str, Any]]]:
     """Parse a ROS 2 parameter file into (node key, {parameter: value}) in file order.
 
     The layout is ``<node key>: {ros__parameters: {...}}``; nested mappings flatten to
-    dotted names. A missing file, bad YAML or a missing ``ros__parameters`` raises
-    ParameterFileError naming the file.
+    dotted names. A missing file, bad YAML, a missing ``ros__parameters`` or a value that
+    is no parameter value (empty, a list of mixed types, of lists or of mappings) raises
+    ParameterFileError naming the file (and the parameter).
     """
     path = Path(path)
     try:
