@@ -299,6 +299,26 @@ def test_parameter_services_list_describe_types(context, spin) -> None:
     assert node.get_parameter("ctrl.gain").value == 0.5
 
 
+def test_list_parameters_follows_rclpys_prefix_rule(context) -> None:
+    from node_runtime.embedded.messages import get_service
+
+    ListParameters = get_service("rcl_interfaces/srv/ListParameters")
+    node = Node("listed", context=context, start_parameter_services=False)
+    for name in ("ctrl.gain", "ctrl.inner.k", "ctrl_extra"):
+        node.declare_parameter(name, 1)
+
+    def names(prefixes, depth):
+        response = node._srv_list(ListParameters.Request(prefixes=prefixes, depth=depth),
+                                  ListParameters.Response())
+        return list(response.result.names)
+
+    # a prefix selects itself and the names below it ('ctrl.'), not 'ctrl_extra'
+    assert names(["ctrl"], 0) == ["ctrl.gain", "ctrl.inner.k"]
+    # each prefix with its own depth: 'ctrl.inner.k' is 1 level below 'ctrl.inner'
+    assert names(["ctrl", "ctrl.inner"], 1) == ["ctrl.gain", "ctrl.inner.k"]
+    assert names([], 1) == ["ctrl_extra", "use_sim_time"]
+
+
 def test_the_shipped_demo_parameter_file_matches_the_demo_nodes(repo_root: Path) -> None:
     entries = dict(load_parameter_file(repo_root / "src/node_runtime/config/demo.yaml"))
     assert entries["/talker"] == {"period": 0.5}

@@ -746,18 +746,15 @@ class Node:
         ``depth`` levels below them (0 = recursive); ``prefixes`` lists their parents."""
         prefixes = list(request.prefixes)
         depth = int(request.depth)
+
+        def shallow(rest: str) -> bool:
+            return not depth or rest.count(SEPARATOR) < depth
+
         names, found_prefixes = [], []
         for name in sorted(self._parameters):
-            if prefixes:
-                base = next((p for p in prefixes
-                             if name == p or name.startswith(p + SEPARATOR)
-                             or (SEPARATOR not in name and name.startswith(p))), None)
-                if base is None:
-                    continue
-                rest = name[len(base):].lstrip(SEPARATOR)
-            else:
-                base, rest = "", name
-            if depth and rest.count(SEPARATOR) >= depth:
+            if not (shallow(name) if not prefixes else any(
+                    name == p or (name.startswith(p + SEPARATOR) and shallow(name[len(p) + 1:]))
+                    for p in prefixes)):
                 continue
             names.append(name)
             if SEPARATOR in name:
