@@ -176,20 +176,44 @@ def as_pair(name: str, value: object) -> tuple[float, float]:
     return as_float(name, numbers[0]), as_float(name, numbers[1])
 
 
+_REAL = (int, float, np.integer, np.floating)  # bool is an int; complex is neither
+
+
+def _float_array(value: ArrayLike) -> FloatArray | None:
+    """``value`` as a float array, or None where it is not made of real numbers.
+
+    numpy alone would read ``"12"`` as 12.0, ``["1", "2"]`` as numbers and a complex array
+    as its real part (with only a warning); all three are refused here.
+    """
+    if isinstance(value, np.ndarray) and value.dtype.kind in "biuf":
+        return value.astype(np.float64, copy=False)
+    if isinstance(value, (list, tuple)) and all(isinstance(v, _REAL) for v in value):
+        return np.array(value, dtype=np.float64)  # the common case: a flat list of reals
+    if isinstance(value, (str, bytes)):
+        return None
+    try:
+        raw = value if isinstance(value, np.ndarray) else np.asarray(value)
+        if raw.dtype.kind not in "biuf" and (raw.dtype.kind != "O" or any(
+                isinstance(v, (str, bytes, complex, np.complexfloating)) for v in raw.flat)):
+            return None
+        return np.asarray(raw, dtype=float)
+    except (TypeError, ValueError):
+        return None
+
+
 def as_array(name: str, value: ArrayLike) -> FloatArray:
     """``value`` as a float array (any shape), or ``ValueError`` naming ``name``."""
-    try:
-        return np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected numbers, got {value!r}") from None
+    arr = _float_array(value)
+    if arr is None:
+        raise ValueError(f"{name}: expected numbers, got {value!r}")
+    return arr
 
 
 def as_vector(name: str, value: ArrayLike, size: int) -> FloatArray:
     """``value`` as a finite float vector of ``size`` entries."""
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected {size} numbers, got {value!r}") from None
+    arr = _float_array(value)
+    if arr is None:
+        raise ValueError(f"{name}: expected {size} numbers, got {value!r}")
     if arr.shape != (size,):
         raise ValueError(f"{name}: expected shape ({size},), got {arr.shape}")
     if not np.isfinite(arr).all():
