@@ -194,6 +194,9 @@ def _read_mcap_fast(files: Sequence[Path], topics: Sequence[str]) -> dict[str, R
                     return None
                 # Message record: opcode(1) length(8) channel(2) sequence(4) log(8) publish(8) data
                 rec_len = records[offsets[:, None] + np.arange(1, 9)].copy().view("<u8")[:, 0]
+                if offsets.size and (np.any(rec_len < 22) or np.any(
+                        offsets + 9 + rec_len.astype(np.int64) > records.size)):
+                    return None  # a record running past its chunk: let rosbags judge the file
                 parts[by_channel[cid]].append((pairs[:, 0].astype(np.int64),
                                                offsets + 31 + records_base + base,
                                                rec_len.astype(np.int64) - 22))
@@ -233,6 +236,8 @@ def read_raw_topics(path: str | Path, topics: Sequence[str], *,
     try:
         present = [t for t in topics if any(c.topic == t for c in reader.connections)]
         return _read_rosbags(reader, present)
+    except Exception as err:  # rosbags' own error types (a damaged file, a bad record)
+        raise BagError(f"{path}: cannot read bag: {type(err).__name__}: {err}") from None
     finally:
         reader.close()
 

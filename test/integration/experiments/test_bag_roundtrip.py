@@ -319,3 +319,31 @@ def test_bag_setpoints_are_the_players_messages(smoke_out):
             values = msg.position if conn.topic == "/setpoint" else msg.data
             got[conn.topic].append((ns, tuple(float(v) for v in values)))
     assert got == expected
+
+
+def test_a_damaged_message_record_is_refused_naming_the_bag(tmp_path):
+    """A message record whose length runs past its chunk: the bulk reader steps aside
+    (it read the next records as this one's payload) and both paths refuse the bag with a
+    BagError that names it."""
+    import struct
+
+    from mcap.reader import make_reader
+
+    _foreign_bag(tmp_path / "bag")
+    mcap_file = next((tmp_path / "bag").glob("*.mcap"))
+    raw = bytearray(mcap_file.read_bytes())
+    with open(mcap_file, "rb") as f:
+        summary = make_reader(f).get_summary()
+    channel = next(c.id for c in summary.channels.values() if c.topic == "/motor_voltages")
+    chunk = summary.chunk_indexes[0]
+    assert chunk.compression == ""
+    index_at = chunk.message_index_offsets[channel]
+    (count,) = struct.unpack_from("<I", raw, index_at + 11)
+    last = struct.unpack_from(f"<{count // 8}Q", raw, index_at + 15)[-1]
+    record_at = chunk.chunk_start_offset + 49 + len(chunk.compression) + last
+    assert raw[record_at] == 0x05  # a message record
+    struct.pack_into("<Q", raw, record_at + 1, 10**6)
+    mcap_file.write_bytes(bytes(raw))
+    for exact in (False, True):
+        with pytest.raises(BagError, match=r"bag: cannot read bag: .*Truncated record"):
+            read_run_bag(tmp_path / "bag", exact=exact)
