@@ -157,6 +157,28 @@ def test_sigterm_without_spinning_still_shuts_down(procs) -> None:
     procs.wait_graph(lambda names: "/sleeper" not in names)
 
 
+def test_sigterm_reaches_a_context_of_its_own(procs) -> None:
+    # rclpy's signal handling shuts down every initialised context, not only the default
+    script = ("import node_runtime.embedded as rt\n"
+              "ctx = rt.Context()\n"
+              "rt.init(context=ctx)\n"
+              "node = rt.Node('own_context', context=ctx)\n"
+              "executor = rt.SingleThreadedExecutor(context=ctx)\n"
+              "executor.add_node(node)\n"
+              "print('up', flush=True)\n"
+              "try:\n"
+              "    executor.spin()\n"
+              "except rt.ExternalShutdownException:\n"
+              "    print('external shutdown, context ok:', ctx.ok(), flush=True)\n")
+    proc = procs.spawn("-c", script)
+    proc.wait_for("^up$", timeout=15)
+    procs.wait_graph(lambda names: "/own_context" in names)
+    assert proc.stop(signal.SIGTERM) == 0
+    assert proc.matching("^external shutdown, context ok: False$")
+    assert not proc.matching("Traceback")
+    procs.wait_graph(lambda names: "/own_context" not in names)
+
+
 def test_log_level_and_domain_isolation(procs) -> None:
     quiet = procs.node("talker", "-p", "period:=0.05", "--log-level", "warn")
     procs.wait_graph(lambda names: "/talker" in names)

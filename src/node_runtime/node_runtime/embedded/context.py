@@ -115,7 +115,7 @@ class Context:
             self._shutdown_reason = None
         self._check_router()
         if install_signal_handlers:
-            _install_signal_handlers()
+            _install_signal_handlers(self)
         atexit.register(self.try_shutdown)
 
     def _check_router(self) -> None:
@@ -218,30 +218,39 @@ default_context = Context()
 
 
 _signals_installed = False
+#: The contexts initialised with signal handlers: a signal reaches every one of them, as
+#: rclpy's handler shuts down every context.
+_signal_contexts: weakref.WeakSet[Context] = weakref.WeakSet()
 
 
-def _install_signal_handlers() -> None:
+def _install_signal_handlers(context: Context) -> None:
     """SIGINT: request shutdown, then the previous handler (KeyboardInterrupt by default).
-    SIGTERM: request shutdown; a spinning executor tears the context down and raises
+    SIGTERM: request shutdown; a spinning executor tears its context down and raises
     ExternalShutdownException; if nothing spins, the handler tears down and exits with
-    status 143. Only possible from the main thread; elsewhere it is skipped."""
+    status 143. Both act on every context initialised with signal handlers. Handlers can
+    only be installed from the main thread; elsewhere that is skipped."""
     global _signals_installed
+    _signal_contexts.add(context)
     if _signals_installed or threading.current_thread() is not threading.main_thread():
         return
     previous_int = signal.getsignal(signal.SIGINT)
 
     def on_sigint(signum: int, frame: Any) -> None:
-        default_context.request_shutdown("SIGINT")
+        for ctx in list(_signal_contexts):
+            ctx.request_shutdown("SIGINT")
         if callable(previous_int):
             previous_int(signum, frame)
         else:
             raise KeyboardInterrupt
 
     def on_sigterm(signum: int, frame: Any) -> None:
-        default_context.request_shutdown("SIGTERM")
-        if not any(e.is_spinning for e in list(default_context._executors)):
+        contexts = list(_signal_contexts)
+        for ctx in contexts:
+            ctx.request_shutdown("SIGTERM")
+        if not any(e.is_spinning for ctx in contexts for e in list(ctx._executors)):
             # Nobody will notice the request: shut down here and exit like SIGTERM would.
-            default_context.try_shutdown()
+            for ctx in contexts:
+                ctx.try_shutdown()
             raise SystemExit(128 + signal.SIGTERM)
 
     signal.signal(signal.SIGINT, on_sigint)
