@@ -190,7 +190,7 @@ def _resolve_topic(cli: _Cli, topic: str, timeout: float) -> list[Any]:
 
 
 def cmd_topic_echo(cli: _Cli, args: argparse.Namespace) -> int:
-    from .embedded.keyexpr import ros_type_name
+    from .embedded.liveliness import EntityKind, names_and_types
     from .embedded.messages import get_message
     from .embedded.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -198,7 +198,7 @@ def cmd_topic_echo(cli: _Cli, args: argparse.Namespace) -> int:
     pubs = _resolve_topic(cli, topic, args.timeout)
     type_name = args.message_type
     if type_name is None:
-        types = {ros_type_name(t.type_name) for t in pubs}
+        types = names_and_types(pubs, (EntityKind.PUBLISHER,)).get(topic, set())
         if len(types) != 1:
             return _fail(f"Could not determine the type for the passed topic {topic}"
                          + (f" (publishers disagree: {sorted(types)})" if types else "")

@@ -234,3 +234,24 @@ def test_echo_into_a_closed_pipe_exits_quietly(procs) -> None:
     assert first.startswith("data: 'Hello World"), first
     assert rc == 0, err
     assert "Traceback" not in err and "BrokenPipe" not in err, err
+
+
+def test_echo_of_a_topic_with_a_foreign_type_fails_with_the_reason(procs) -> None:
+    """A publisher token whose type is no ROS 2 DDS type name: `topic echo` says the type
+    is invalid (exit 1), no traceback."""
+    script = ("import time, zenoh\n"
+              "from node_runtime.embedded.session import domain_id_from_env, session_config\n"
+              "s = zenoh.open(session_config())\n"
+              "d, z = domain_id_from_env(), s.zid()\n"
+              "t = s.liveliness().declare_token(\n"
+              "    f'@ros2_lv/{d}/{z}/0/1/MP/%/%/foreign/%odd/odd_type/RIHS01_0/::,7:,:,:,,')\n"
+              "print('up', flush=True)\n"
+              "while True:\n"
+              "    time.sleep(0.1)\n")
+    foreign = procs.spawn("-c", script)
+    foreign.wait_for("^up$", timeout=15)
+    procs.wait_graph(lambda t: "/odd" in t, ("topic", "list"))
+    out = procs.ros2z("--timeout", "2", "topic", "echo", "/odd")
+    assert out.returncode == 1, out.stderr
+    assert "The message type 'odd_type' is invalid" in out.stderr
+    assert "Traceback" not in out.stderr
