@@ -5,6 +5,7 @@ wall and sim time, graph queries."""
 from __future__ import annotations
 
 import threading
+import time
 
 import pytest
 
@@ -62,6 +63,26 @@ def test_callbacks_run_on_the_spinning_thread_one_per_spin_once(context, spin) -
     assert spin(executor, lambda: len(got) == 3, 3.0)
     assert got == ["0", "1", "2"]
     assert threads == {threading.get_ident()}
+
+
+def test_spin_once_without_waiting_runs_a_ready_callback(context, spin) -> None:
+    """spin_once(timeout_sec=0) runs a callback that is ready, whatever wake-ups are queued
+    ahead of it."""
+    talker, listener, executor = _pair(context)
+    got = []
+    sub = listener.create_subscription(String, "chatter", lambda m: got.append(m.data), 10)
+    pub = talker.create_publisher(String, "chatter", 10)
+    _wait_matched(executor, pub, spin)
+    while not executor._queue.empty():              # nothing pending
+        executor.spin_once(timeout_sec=0)
+    pub.publish(String(data="now"))
+    deadline = time.monotonic() + 3.0
+    while not sub._inbox and time.monotonic() < deadline:   # arrived, not spun
+        time.sleep(0.01)
+    time.sleep(0.05)                                # its wake-ups are queued by now
+    assert got == [] and len(sub._inbox) == 1
+    executor.spin_once(timeout_sec=0)
+    assert got == ["now"]
 
 
 def test_a_raising_callback_is_logged_counted_and_the_node_lives_on(context, spin,

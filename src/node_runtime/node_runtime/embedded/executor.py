@@ -283,7 +283,9 @@ class SingleThreadedExecutor:
             if item is not _WAKE and item._node in self._nodes:
                 if item._execute_one():
                     return
-            if deadline is not None and time.monotonic() >= deadline:
+            # Past the deadline, what is queued still gets its turn (without waiting): a
+            # bare wake-up or a stale entity ahead of a ready one must not use up the call.
+            if deadline is not None and time.monotonic() >= deadline and self._queue.empty():
                 return
 
     def _run_timer(self, timer: Timer) -> None:
