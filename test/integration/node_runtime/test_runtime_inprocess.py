@@ -268,6 +268,27 @@ def test_sim_time_timer_is_driven_by_clock_messages(context, spin) -> None:
     assert sim.get_clock().now().nanoseconds > 1_000_000_000_000_000_000
 
 
+def test_timers_on_another_nodes_clock_hold_no_reference_after_destroy(context, spin) -> None:
+    """A node's timers on another node's sim clock wake it when that clock moves: one
+    wake-up per clock however many timers, and none left once the node is destroyed."""
+    owner = Node("clock_owner", context=context, start_parameter_services=False,
+                 parameter_overrides=[Parameter("use_sim_time", value=True)])
+    user = Node("clock_user", context=context, start_parameter_services=False)
+    clock = owner.get_clock()
+    before = len(clock._jump_callbacks)
+    ticks: list[int] = []
+    for _ in range(3):
+        user.create_timer(0.1, lambda: ticks.append(clock.now().nanoseconds), clock=clock)
+    assert len(clock._jump_callbacks) == before + 1
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(user)
+    clock.set_ros_time_override(Time(nanoseconds=100_000_000))
+    assert spin(executor, lambda: len(ticks) == 3, 3.0)   # driven by the other node's clock
+    user.destroy_node()
+    assert len(clock._jump_callbacks) == before
+    owner.destroy_node()
+
+
 def test_graph_queries_and_destroy_node(context, spin) -> None:
     talker, listener, executor = _pair(context)
     pub = talker.create_publisher(String, "chatter", 10)

@@ -236,6 +236,10 @@ class ROSClock(Clock):
     def _add_change_callback(self, callback: Callable[[], None]) -> None:
         self._jump_callbacks.append(callback)
 
+    def _remove_change_callback(self, callback: Callable[[], None]) -> None:
+        """Forget ``callback`` (every time it was added); unknown callbacks are ignored."""
+        self._jump_callbacks[:] = [c for c in self._jump_callbacks if c != callback]
+
     def _notify(self) -> None:
         with self._changed:
             self._changed.notify_all()

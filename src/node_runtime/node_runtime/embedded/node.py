@@ -117,6 +117,7 @@ class Node:
         self._services: set[Service] = set()
         self._clients: set[Client] = set()
         self._timers: set[Timer] = set()
+        self._other_clocks: set[ROSClock] = set()  # clocks of timers not on the node's own
         self.callback_errors = 0
         self._destroyed = False
 
@@ -313,8 +314,10 @@ class Node:
             raise ValueError(f"timer_period_sec must be >= 0, got {timer_period_sec}")
         timer = Timer(callback, round(timer_period_sec * 1e9), clock or self._clock,
                       self, autostart=autostart)
-        if clock is not None and isinstance(clock, ROSClock) and clock is not self._clock:
-            clock._add_change_callback(self._wake)
+        if (isinstance(clock, ROSClock) and clock is not self._clock
+                and clock not in self._other_clocks):
+            clock._add_change_callback(self._wake)  # once per clock, removed with the node
+            self._other_clocks.add(clock)
         self._timers.add(timer)
         self._wake()
         return timer
@@ -352,6 +355,9 @@ class Node:
         for entity in [*self._publishers, *self._subscriptions, *self._services,
                        *self._clients, *self._timers]:
             entity.destroy()
+        for clock in self._other_clocks:
+            clock._remove_change_callback(self._wake)
+        self._other_clocks.clear()
         try:
             self._token.undeclare()
         except Exception:
