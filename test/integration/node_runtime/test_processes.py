@@ -255,3 +255,13 @@ def test_echo_of_a_topic_with_a_foreign_type_fails_with_the_reason(procs) -> Non
     assert out.returncode == 1, out.stderr
     assert "The message type 'odd_type' is invalid" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+def test_a_router_check_count_that_is_no_integer_is_named_not_waited_on(procs) -> None:
+    """rmw_zenoh reads ZENOH_ROUTER_CHECK_ATTEMPTS with strtoll (text would mean 0: wait
+    forever); here the value is named in a warning and the default (one check) is used."""
+    env = dict(procs.env, ZENOH_ROUTER_CHECK_ATTEMPTS="three")
+    out = subprocess.run([sys.executable, "-m", "node_runtime.cli", "node", "list"],
+                         env=env, capture_output=True, text=True, timeout=20)
+    assert out.returncode == 0, out.stderr
+    assert "ZENOH_ROUTER_CHECK_ATTEMPTS='three' is not an integer" in out.stderr

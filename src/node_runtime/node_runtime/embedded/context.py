@@ -123,6 +123,10 @@ class Context:
         try:
             attempts = int(text)
         except ValueError:
+            # rmw_zenoh reads it with strtoll, so text would mean 0 there: wait forever.
+            # A typo should not hang a node; the default is kept and the value named.
+            _log.warning(f"ZENOH_ROUTER_CHECK_ATTEMPTS={text!r} is not an integer; "
+                         "checking for a router once (the default)")
             attempts = 1
         if attempts < 0:
             return
