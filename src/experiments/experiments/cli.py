@@ -127,7 +127,11 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
             raise CliError(f"{bag}: not a bag directory")
     windows = {"window": args.window} if args.window else None
     command = f"{PROG} metrics " + " ".join(str(b) for b in args.bags)
-    doc, _ = analyse_bags(list(args.bags), Path.cwd(), windows=windows, command=command)
+    # Bag paths in the document are relative to where it is written (so that
+    # `report DIR` finds them from DIR/metrics.json), absolute when outside it.
+    base = (args.json.parent if args.json is not None else Path.cwd()).resolve()
+    bags = [bag.resolve() for bag in args.bags]
+    doc, _ = analyse_bags(bags, base, windows=windows, command=command)
     if args.json is not None:
         args.json.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
     print(markdown_tables(doc))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 from pathlib import Path
 
@@ -118,6 +119,26 @@ def test_report_regenerates_from_metrics(smoke_out, tmp_path):
     assert main(["report", str(copy)]) == 0
     assert (copy / "report.md").read_text() == (smoke_out / "report.md").read_text()
     assert len(list((copy / "figures").glob("*.png"))) == 4
+
+
+def test_report_of_a_metrics_document_written_elsewhere(cli, smoke_out, tmp_path):
+    """`metrics BAG... --json DIR/metrics.json` from another working directory, with a
+    relative bag path, then `report DIR`: the document's bag paths lead back to the bags."""
+    work = tmp_path / "work"
+    (work / "analysis").mkdir(parents=True)
+    bag = smoke_out / "bags" / "smoke__lqr"
+    rel = os.path.relpath(bag, work)
+    assert not Path(rel).is_absolute()
+    proc = _run(cli, "metrics", str(rel), "--json", "analysis/metrics.json", cwd=work)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((work / "analysis" / "metrics.json").read_text())
+    recorded = Path(doc["runs"]["smoke__lqr"]["bag"])
+    found = recorded if recorded.is_absolute() else work / "analysis" / recorded
+    assert found.resolve() == bag.resolve()
+    proc = _run(cli, "report", "analysis", cwd=work)
+    assert proc.returncode == 0, proc.stderr
+    assert (work / "analysis" / "report.md").is_file()
+    assert list((work / "analysis" / "figures").glob("*.png"))
 
 
 def test_controller_selection(tmp_path, capsys):
