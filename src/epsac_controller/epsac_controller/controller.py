@@ -423,12 +423,15 @@ class EpsacController:
         t0 = time.perf_counter()
         plan = self._plan
         z = self._z.copy()
+        # floats of the right shape as they are (finiteness is checked on the prediction
+        # below); anything else through as_vector, which converts integers and refuses,
+        # naming ``y``, what is not real numbers (numpy alone reads "0.1" and complex)
         try:
-            yv = np.asarray(y, dtype=float)
+            yv = np.asarray(y)
         except (TypeError, ValueError):
-            yv = as_vector("y", y, plan.cfg.n_y)  # raises with the reason
-        if yv.shape != (plan.cfg.n_y,):
-            as_vector("y", y, plan.cfg.n_y)  # raises with the reason
+            yv = None
+        if yv is None or yv.dtype.kind != "f" or yv.shape != (plan.cfg.n_y,):
+            yv = as_vector("y", y, plan.cfg.n_y)
         z[plan.sl_y] = yv
         if u_prev is not None:
             z[plan.sl_u] = as_vector("u_prev", u_prev, plan.cfg.n_u)

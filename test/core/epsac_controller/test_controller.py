@@ -80,6 +80,8 @@ def test_clipping_saturates_and_reports_the_request():
         ([0.0, 0.0], [[0.0, 0.0, 0.0]], "r"),
         ([0.0, 0.0], "up", "r"),
         (["a", "b"], [0.0, 0.0], "y"),
+        (["0.1", "0.2"], [0.0, 0.0], "y"),                 # numpy alone reads these
+        (np.array([0.1 + 1j, 0.2]), [0.0, 0.0], "y"),      # ... and this as its real part
         ([[0.0], [0.0, 1.0]], [0.0, 0.0], "y"),
         ([0.0, 0.0], np.array(["a", "b"]), "r"),
         ([0.0, 0.0], np.array([[0.0, "a"]]), "r"),
