@@ -9,7 +9,7 @@ the decision vector ``x`` (the moves ``U``, then the slacks of soft output bound
 
 - The QP (12), ``min ½xᵀPx + qᵀx`` s.t. ``l ≤ Bx ≤ u``: ``M = P``, ``B_own = B``,
   ``b = −q``.
-- The constrained selfish game (paper-notes §7): row block ``j`` of ``M x = b`` is
+- The constrained selfish game (docs/paper-errata.md §7): row block ``j`` of ``M x = b`` is
   player ``j``'s gradient condition, and ``B_own`` holds each constraint row restricted
   to the variables of the player that owns it (:mod:`~epsac_controller.nash`).
 

@@ -93,7 +93,7 @@ class EpsacConfig:
             coefficients of ``q⁻¹`` ascending (``c0 + c1 q⁻¹ + ...``), roots strictly
             inside the unit circle. Default ``1``.
         noise_d: Denominator ``D_i(q⁻¹)``, same convention. Default ``(1−q⁻¹)²`` for
-            pitch and ``(1−q⁻¹)`` for yaw (paper-notes §4).
+            pitch and ``(1−q⁻¹)`` for yaw (docs/paper-errata.md §4).
         u_min: Lower input limits, V.
         u_max: Upper input limits, V (each ``> u_min``).
         slew_rate: Input slew limits ``|du/dt| <= slew_rate``, V/s (``inf`` = none).

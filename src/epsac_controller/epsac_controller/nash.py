@@ -3,7 +3,7 @@
 Player ``j = pairing[i]`` chooses its moves ``U_j`` (and the slack of output ``i``'s
 soft bounds, when it has any) to minimise output ``i``'s cost (8) given the others'
 moves, within its own constraints: its input range, optional slew limits on its input,
-optional soft bounds on output ``i`` (paper-notes §7). An equilibrium is a plan in which
+optional soft bounds on output ``i`` (docs/paper-errata.md §7). An equilibrium is a plan in which
 every player's variables are its best response to the others'.
 
 Each player's QP is strictly convex, so its best response is characterised by its KKT

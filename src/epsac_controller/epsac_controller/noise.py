@@ -9,7 +9,7 @@ with ``e(t) = n(t) + Σ_{m≥1} d_m n(t−m) − Σ_{m≥1} c_m e(t−m)`` recov
 (``C`` and ``D`` normalised to ``c_0 = d_0 = 1``). Both are linear in a fixed-length
 history, so per output the predictions over the horizon are one matrix-vector product
 (:func:`noise_prediction_matrix`), and the filter state is that history
-(:func:`innovate`). Examples (paper-notes §4): ``D = 1 − q⁻¹`` gives
+(:func:`innovate`). Examples (docs/paper-errata.md §4): ``D = 1 − q⁻¹`` gives
 ``n(t+k|t) = n(t)``; ``D = (1 − q⁻¹)²`` gives ``n(t+k|t) = n(t) + k (n(t) − n(t−1))``.
 
 History layout, per output: ``[n(t), n(t−1), …, n(t−L+1), e(t), e(t−1), …, e(t−L+1)]``.

@@ -8,7 +8,7 @@ coefficients ``h`` in its first ``Nu_j − 1`` columns and step coefficients ``g
 last.
 
 The solidary cost (5) is ``J = UᵀHU + 2fᵀU + c`` with, correcting eq (7)
-(paper-notes §5), ``H = Σ_i G_iᵀG_i`` and ``f = −Σ_i G_iᵀ(R_i − Ȳ_i)``, where
+(docs/paper-errata.md §5), ``H = Σ_i G_iᵀG_i`` and ``f = −Σ_i G_iᵀ(R_i − Ȳ_i)``, where
 ``G_i = [G_i1 … G_in_u]``; so ``U* = −H⁻¹f`` (11) is linear in ``R − Ȳ``. The selfish
 game (8)-(10) has player ``j = pairing[i]`` minimise output ``i``'s cost over ``U_j``;
 its unconstrained Nash point solves the stacked first-order conditions

@@ -137,7 +137,7 @@ def metrics_document(entries: Sequence[tuple[str, dict[str, Any]]], *,
         "conventions": {
             "paper": "sums over the window's samples, errors in rad, time weight = absolute"
                      " sim time t_k: ISE = sum e^2, IAE = sum |e|, ITAE = sum t_k |e|"
-                     " (Table II's convention, reading notes §8)",
+                     " (Table II's convention, docs/paper-errata.md §8)",
             "integral": "left-rectangle integrals, time from the window start t0:"
                         " ISE = Ts sum e^2, IAE = Ts sum |e|, ITAE = Ts sum (t_k - t0) |e|",
             "window": "samples with t0 <= t_k < t1; e = setpoint - measured angle, per axis;"

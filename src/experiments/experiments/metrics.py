@@ -1,7 +1,7 @@
 """Performance metrics of a run over a time window: pure functions on arrays.
 
 Error indices (Table II of the paper) come in two labelled conventions
-(``docs/experiments.md``, reading notes §8):
+(``docs/experiments.md``, docs/paper-errata.md §8):
 
 ``paper``
     Sums over the window's samples, errors in rad, time weight = absolute sim time

@@ -157,8 +157,8 @@ def _table2_section(rows: Sequence[Mapping[str, Any]], paper_rows: Sequence[Mapp
     lines.append("")
     if tied:
         lines.append(f"Ties (within 1e-6, relative) in {', '.join(tied)}: where the input"
-                     " constraints are not active the three controllers act alike (reading"
-                     " notes §6) and an ordering carries no information.")
+                     " constraints are not active the three controllers act alike"
+                     " (docs/paper-errata.md §6) and an ordering carries no information.")
         lines.append("")
     return lines, all_equal
 
@@ -264,8 +264,8 @@ def _lqr_claims(members: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
                      " constant torque the EPSAC's error settles to a constant offset while the"
                      " torque lasts (Fig 3) and the LQR's integral action removes it. A"
                      " constant torque acts on an integrator of the model, which the paper's"
-                     " filter `1/(1−q⁻¹)` predicts as a constant: the mechanism of reading"
-                     " notes §12.")
+                     " filter `1/(1−q⁻¹)` predicts as a constant: the mechanism of"
+                     " docs/paper-errata.md §12.")
         lines.append("")
     return lines
 
@@ -372,11 +372,11 @@ def render_report(doc: Mapping[str, Any], *, figures: Sequence[str] = (),
                  " trim is the paper's operating point (18.05 V, −7.5 V). The paper's figures"
                  " show zero steady-state error, which holds for this plant; with the printed"
                  " Table I (`table_i`) the yaw axis keeps a constant offset under the paper's"
-                 " filters (reading notes §12). Where the reproduction includes the `table_i`"
-                 " extra run, its table and steady-state errors are reported here too.")
+                 " filters (docs/paper-errata.md §12). Where the reproduction includes the"
+                 " `table_i` extra run, its table and steady-state errors are reported here too.")
     lines.append("- **LQR.** Experiment 1 uses `LqrConfig`'s default discrete design (the"
                  " weights of eq (17) on the sampled cost): the continuous design of eq (16)"
-                 " is unstable when sampled at 100 Hz (reading notes §11).")
+                 " is unstable when sampled at 100 Hz (docs/paper-errata.md §11).")
     lines.append("- **Conventions.** Table II is compared in the paper convention; both"
                  " conventions are in `metrics.json` for every run and window.")
     lines.append("")

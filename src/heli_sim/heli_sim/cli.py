@@ -63,7 +63,8 @@ def report(
             "den": [[d.tolist() for d in row] for row in tf.den],
         },
     }
-    # The paper's operating point: residual accelerations at rest at θ = 0 (notes §3).
+    # The paper's operating point: residual accelerations at rest at θ = 0
+    # (docs/paper-errata.md §3).
     xdot = dynamics([0.0, 0.0, 0.0, 0.0], paper.OPERATING_POINT_U, [0.0, 0.0], params)
     out["eq15_operating_point_residual"] = {
         "v": list(paper.OPERATING_POINT_U),

@@ -2,7 +2,7 @@
 
 This module is the project's single source for the paper's constants. It holds values
 exactly as printed (units corrected where Table I is wrong, see
-``docs/model.md`` and the reading notes); anything *derived* from them (trim
+``docs/model.md`` and ``docs/paper-errata.md`` §1); anything *derived* from them (trim
 voltages, implied gains, linearisations) is computed by the model code, never stored
 here.
 

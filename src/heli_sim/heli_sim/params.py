@@ -1,7 +1,7 @@
 """Physical parameters of the 2-DOF helicopter and the two named parameter sets.
 
 Two sets are offered because the paper's Table I and its transfer matrix (15) do not
-describe the same plant (``docs/model.md``, reading notes §2-3):
+describe the same plant (``docs/model.md``, docs/paper-errata.md §2-3):
 
 ``table_i``
     Table I as printed, with its unit typos fixed (``l_cm`` in metres, ``B_p``/``B_y``
@@ -145,7 +145,7 @@ def _table_i() -> HeliParams:
 
 
 def identified_from_eq15(geometry: HeliParams) -> HeliParams:
-    """Gains and damping implied by eq (15) for ``geometry`` (reading notes §2).
+    """Gains and damping implied by eq (15) for ``geometry`` (docs/paper-errata.md §2).
 
     Linearising eqs (13)-(14) at rest at ``θ = 0`` gives, per row ``i`` (pitch, yaw),
     ``b_ij = K_ij / J_i`` and ``a_i = B_i / J_i`` with ``J_pitch = J_eqp + m l²`` and

@@ -4,7 +4,7 @@ Defaults: the paper's weights (17), ``Q = 1000·diag(100, 100, 1, 1, 400, 500)``
 ``R = diag(0.05, 0.05)``, on the linear model of eq (15) in state space
 (``x = [θ, ψ, θ̇, ψ̇]``, ``θ̈ = −a_p θ̇ + b₁₁ V_mp + b₁₂ V_my``, ``ψ̈ = −a_y ψ̇ + b₂₁ V_mp +
 b₂₂ V_my``), around ``u_op = (18.05, −7.5) V``, at ``Ts = 0.01 s``, with the discrete
-design (paper-notes §11: the continuous gains are unstable at that rate). Everything is
+design (docs/paper-errata.md §11: the continuous gains are unstable at that rate). Everything is
 general: any ``(A, B, C)``.
 """
 

@@ -13,7 +13,7 @@ augmented with the integrals of the tracking errors of the outputs ``y = C x``:
   (:func:`augmented_discrete`).
 
 Run at ``Ts = 0.01 s`` on that sampled model, the continuous gains of (16)-(17) give an
-unstable loop (spectral radius ≈ 1.42, paper-notes §11), the discrete design a stable
+unstable loop (spectral radius ≈ 1.42, docs/paper-errata.md §11), the discrete design a stable
 one (≈ 0.98): :func:`closed_loop_spectral_radius` computes both.
 """
 

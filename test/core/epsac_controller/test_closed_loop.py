@@ -27,7 +27,8 @@ def test_identified_plant_reaches_zero_steady_state_error(strategy, constraints,
 
 @pytest.mark.parametrize(("strategy", "constraints"), [VARIANTS[0], VARIANTS[3]])
 def test_table_i_plant_keeps_a_yaw_offset_with_the_defaults(strategy, constraints, closed_loop):
-    """paper-notes §12: u_op is not Table I's trim; the yaw filter 1/(1-q⁻¹) leaves an offset."""
+    """u_op is not Table I's trim; the yaw filter 1/(1-q⁻¹) leaves an offset
+    (docs/paper-errata.md §12)."""
     ctrl = EpsacController(EpsacConfig(strategy=strategy, constraints=constraints))
     y, _, _ = closed_loop(ctrl, "table_i", _reference, STEPS)
     yaw_err = 0.4 - y[-100:, 1]

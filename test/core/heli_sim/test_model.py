@@ -1,4 +1,4 @@
-"""Eqs (13)-(14), trim and linearisation against eq (15) (issue 2, reading notes §2-3)."""
+"""Eqs (13)-(14), trim and linearisation against eq (15) (docs/paper-errata.md §2-3)."""
 
 from __future__ import annotations
 
@@ -113,7 +113,7 @@ def test_jacobians_match_finite_differences_anywhere(params: HeliParams) -> None
 
 
 def test_trim_identified_is_eq15_operating_point() -> None:
-    # Reading notes §3: (18.04, −7.49) V, next to the paper's (18.05, −7.5) V.
+    # docs/paper-errata.md §3: (18.04, −7.49) V, next to the paper's (18.05, −7.5) V.
     v = trim(parameter_set("identified"))
     assert v == pytest.approx([18.04, -7.49], abs=0.006)
     assert v == pytest.approx(paper.OPERATING_POINT_U, abs=0.02)
@@ -173,7 +173,7 @@ def test_linearize_identified_reproduces_eq15() -> None:
 def test_linearize_table_i_matches_poles_and_cross_gains_not_direct_gains() -> None:
     b, a = linearize(parameter_set("table_i")).eq15_coefficients()
     ratio_b, ratio_a = b / EQ15_B, a / EQ15_A
-    # Poles: 9.26 vs 9.275 and 3.487 vs 3.496 (notes §2).
+    # Poles: 9.26 vs 9.275 and 3.487 vs 3.496 (docs/paper-errata.md §2).
     np.testing.assert_allclose(ratio_a, 1.0, atol=0.003)
     # Cross gains: 0.0787 vs 0.07898 (−0.3 %) and 0.240 vs 0.2542 (−5.5 %).
     assert abs(ratio_b[0, 1] - 1.0) < 0.005

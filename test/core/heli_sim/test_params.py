@@ -32,12 +32,12 @@ def test_identified_keeps_table_i_geometry() -> None:
 
 
 def test_identified_gains_are_those_of_the_reading_notes() -> None:
-    # Reading notes §2: K_pp ≈ 0.1432, K_py ≈ 0.00682, K_yp ≈ 0.0232, K_yy ≈ 0.0558 N·m/V.
+    # docs/paper-errata.md §2: K_pp ≈ 0.1432, K_py ≈ 0.00682, K_yp ≈ 0.0232, K_yy ≈ 0.0558 N·m/V.
     p = parameter_set("identified")
     expected = {"K_pp": 0.1432, "K_py": 0.00682, "K_yp": 0.0232, "K_yy": 0.0558}
     for name, value in expected.items():
         assert getattr(p, name) == pytest.approx(value, rel=2e-3), name
-    # Damping = pole · inertia: close to Table I's, since the poles agree (notes §2).
+    # Damping = pole · inertia: close to Table I's, since the poles agree (docs/paper-errata.md §2).
     assert p.B_p == pytest.approx(paper.EQ15_POLE[0] * (0.0384 + 1.3872 * 0.186**2))
     assert p.B_y == pytest.approx(paper.EQ15_POLE[1] * (0.0432 + 1.3872 * 0.186**2))
 

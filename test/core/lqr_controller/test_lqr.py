@@ -55,7 +55,8 @@ def test_discrete_gain_matches_the_iterated_riccati_equation():
 
 
 def test_spectral_radii_of_both_designs_at_100_hz():
-    """paper-notes §11: continuous (16)-(17) sampled at 100 Hz is unstable, discrete is not."""
+    """Continuous (16)-(17) sampled at 100 Hz is unstable, discrete is not
+    (docs/paper-errata.md §11)."""
     rho_c = LqrController(LqrConfig(design="continuous")).spectral_radius
     rho_d = LqrController(LqrConfig(design="discrete")).spectral_radius
     assert rho_c == pytest.approx(1.42, abs=0.01)

@@ -78,7 +78,7 @@ def test_the_yaw_step_looks_like_the_papers(reproduction):
 
 def test_steady_state_depends_on_the_plant(reproduction):
     """Zero steady-state error (to 1e-4 rad) on the identified plant; the Table I plant
-    keeps a yaw offset under the paper's filters (reading notes §12)."""
+    keeps a yaw offset under the paper's filters (docs/paper-errata.md §12)."""
     _, doc, _ = reproduction
     for name, run in doc["runs"].items():
         yaw = run["windows"]["full"]["axes"]["yaw"]["steady_state_error_rad"]

@@ -1,6 +1,6 @@
-"""Wire format against rmw_zenoh's design doc (docs/design.md, Jazzy): key expressions,
-liveliness tokens, QoS strings, attachment bytes -- first from the builders, then as a
-live node actually puts them on Zenoh."""
+"""Wire format against rmw_zenoh's design doc (ros2/rmw_zenoh/docs/design.md, Jazzy):
+key expressions, liveliness tokens, QoS strings, attachment bytes -- first from the
+builders, then as a live node actually puts them on Zenoh."""
 
 from __future__ import annotations
 

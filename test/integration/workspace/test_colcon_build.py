@@ -87,7 +87,7 @@ def test_installed_entry_point_runs_like_ros2_run(install_space: Path) -> None:
     )
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
-    assert report["trim"] == pytest.approx([18.04, -7.49], abs=0.01)  # paper-notes §3
+    assert report["trim"] == pytest.approx([18.04, -7.49], abs=0.01)  # docs/paper-errata.md §3
 
 
 def test_sourced_install_space_shadows_the_checkout(install_space: Path) -> None:

@@ -1,6 +1,6 @@
 # Experiment 1 of the paper (Section III-C, Figs 3-4): LQR vs solidary EPSAC, both with
 # clipping, on the nonlinear plant. The paper prints no amplitudes: the values below are
-# the project's choice (reading notes §9) and are repeated in the report.
+# the project's choice (docs/paper-errata.md §9) and are repeated in the report.
 name: exp1_lqr_vs_clipping
 description: >-
   LQR (integral action, eqs 16-17, discrete design) against solidary EPSAC with clipping:

@@ -1,7 +1,7 @@
 # Experiment 2 of the paper (Section III-D, Figs 5-8, Table II): solidary EPSAC with
 # clipping against selfish and solidary constrained EPSAC. Shorter than experiment 1,
 # with larger setpoint changes. The paper prints no amplitudes: the values below are the
-# project's choice (reading notes §9) and are repeated in the report.
+# project's choice (docs/paper-errata.md §9) and are repeated in the report.
 name: exp2_constrained
 description: >-
   Clipping vs constrained EPSAC (selfish and solidary): large setpoint steps, the yaw
