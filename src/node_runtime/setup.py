@@ -31,6 +31,7 @@ setup(
             "ros2z = node_runtime.cli:main",
             "talker = node_runtime.demo:talker_main",
             "listener = node_runtime.demo:listener_main",
+            "talker_listener = node_runtime.demo:talker_listener_main",
             "latched_talker = node_runtime.demo:latched_talker_main",
             "param_demo = node_runtime.demo:param_demo_main",
             "sim_clock = node_runtime.demo:sim_clock_main",

@@ -10,6 +10,12 @@ Under ROS 2 Jazzy the names are rclpy's own classes and the generated messages; 
 the embedded runtime's (:mod:`node_runtime.embedded`), same names, signatures and
 semantics for the subset nodes use. ``NODE_RUNTIME=auto|rclpy|embedded`` chooses
 (:mod:`node_runtime.selection`); the choice is logged once, at ``init()``.
+
+Written once against these names for both runtimes: :func:`run_node` / :func:`run_nodes`
+(a node executable's ``main``: init, spin, clean shutdown, exit status, one-line start-up
+errors, ``--help``; :mod:`node_runtime.execution`) and :class:`ParameterSpec` /
+:func:`declare_parameter_table` (a node's parameters as a table its class holds, which
+``--help`` lists; :mod:`node_runtime.parameter_table`).
 """
 
 from __future__ import annotations
@@ -72,11 +78,12 @@ __all__ = [
     "IntegerRange", "InvalidParameterTypeException", "InvalidParameterValueException",
     "LivelinessPolicy", "LoggingSeverity", "Node", "Parameter",
     "ParameterAlreadyDeclaredException", "ParameterDescriptor", "ParameterImmutableException",
-    "ParameterNotDeclaredException", "ParameterType", "ParameterUninitializedException",
-    "ParameterValue", "QoSProfile", "ReliabilityPolicy", "SetParametersResult",
-    "SingleThreadedExecutor", "Time", "get_global_executor", "get_logger", "get_message",
-    "get_service", "init", "ok", "qos_profile_parameter_events", "qos_profile_parameters",
-    "qos_profile_sensor_data", "qos_profile_services_default", "qos_profile_system_default",
+    "ParameterNotDeclaredException", "ParameterSpec", "ParameterType",
+    "ParameterUninitializedException", "ParameterValue", "QoSProfile", "ReliabilityPolicy",
+    "SetParametersResult", "SingleThreadedExecutor", "Time", "declare_parameter_table",
+    "get_global_executor", "get_logger", "get_message", "get_service", "init", "ok",
+    "qos_profile_parameter_events", "qos_profile_parameters", "qos_profile_sensor_data",
+    "qos_profile_services_default", "qos_profile_system_default", "run_node", "run_nodes",
     "shutdown", "spin", "spin_once", "spin_until_future_complete", "try_shutdown",
 ]
 
@@ -85,6 +92,11 @@ def init(*, args: list[str] | None = None, **kwargs: Any) -> Any:
     """``rclpy.init``; also logs, once per process, which runtime is in use."""
     log_choice_once(RUNTIME)
     return _backend.init(args=args, **kwargs)
+
+
+# Written against the names above (they import this module), so imported after them.
+from .execution import run_node, run_nodes  # noqa: E402
+from .parameter_table import ParameterSpec, declare_parameter_table  # noqa: E402
 
 
 def __getattr__(name: str) -> Any:

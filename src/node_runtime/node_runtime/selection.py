@@ -11,11 +11,13 @@ import os
 import sys
 from collections.abc import Mapping
 
-__all__ = ["ENV_VAR", "RuntimeSelectionError", "choose_runtime", "log_choice_once"]
+__all__ = ["ENV_VAR", "RuntimeSelectionError", "choose_runtime", "hold_choice_line",
+           "log_choice_once", "release_choice_line"]
 
 ENV_VAR = "NODE_RUNTIME"
 _CHOICES = ("auto", "rclpy", "embedded")
 _logged = False
+_held = False
 _reason = ""
 
 
@@ -46,10 +48,25 @@ def choose_runtime(env: Mapping[str, str] | None = None) -> str:
     return "rclpy"
 
 
+def hold_choice_line() -> None:
+    """Keep :func:`log_choice_once` quiet until :func:`release_choice_line` (so that a
+    process that cannot start prints its one error line and nothing else)."""
+    global _held
+    _held = True
+
+
+def release_choice_line(runtime: str, *, log: bool = True) -> None:
+    """End :func:`hold_choice_line`; print the held line now when ``log``."""
+    global _held
+    _held = False
+    if log:
+        log_choice_once(runtime)
+
+
 def log_choice_once(runtime: str) -> None:
     """One line on stderr, the first time a process initialises the runtime."""
     global _logged
-    if _logged:
+    if _logged or _held:
         return
     _logged = True
     what = ("rclpy (ROS 2)" if runtime == "rclpy"

@@ -15,8 +15,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .exceptions import InvalidNamespaceException, InvalidNodeNameException
 from .names import RemapRule, normalize_namespace, validate_namespace, validate_node_name
-from .parameters import Parameter, load_parameter_file, match_node_key, value_from_yaml
+from .parameters import (
+    Parameter,
+    ParameterFileError,
+    load_parameter_file,
+    match_node_key,
+    value_from_yaml,
+)
 
 __all__ = ["LOG_LEVELS", "RosArgs", "RosArgsError", "parse_ros_args", "remove_ros_args"]
 
@@ -80,12 +87,13 @@ class RosArgs:
 
 
 def _parse_level(text: str) -> tuple[str | None, int]:
+    original = text
     name: str | None = None
     if ":=" in text:
         name, text = text.split(":=", 1)
     level = LOG_LEVELS.get(text.strip().lower())
     if level is None:
-        raise RosArgsError(f"--log-level: unknown level {text!r} (expected one of "
+        raise RosArgsError(f"--log-level {original}: unknown level {text!r} (expected one of "
                            "debug, info, warn, error, fatal, unset)")
     return name or None, level
 
@@ -123,10 +131,13 @@ def parse_ros_args(argv: list[str] | None) -> RosArgs:
                 rule = RemapRule.parse(text)
             except ValueError as exc:
                 raise RosArgsError(f"{arg} {text}: {exc}") from None
-            if rule.match == "__node":
-                validate_node_name(rule.replacement)
-            elif rule.match == "__ns":
-                validate_namespace(normalize_namespace(rule.replacement))
+            try:
+                if rule.match == "__node":
+                    validate_node_name(rule.replacement)
+                elif rule.match == "__ns":
+                    validate_namespace(normalize_namespace(rule.replacement))
+            except (InvalidNodeNameException, InvalidNamespaceException) as exc:
+                raise type(exc)(exc.name, f"{exc.reason} (in {arg} {text})") from None
             out.remaps.append(rule)
             i += 2
         elif arg in ("-p", "--param"):
@@ -148,7 +159,13 @@ def parse_ros_args(argv: list[str] | None) -> RosArgs:
             i += 2
         elif arg == "--params-file":
             path = Path(value(arg))
-            out.overrides.append(("file", path, load_parameter_file(path)))
+            try:
+                entries = load_parameter_file(path)
+            except ParameterFileError as exc:
+                cause = exc.__cause__
+                why = cause.strerror if isinstance(cause, OSError) and cause.strerror else exc
+                raise RosArgsError(f"{arg} {path}: {why}") from exc
+            out.overrides.append(("file", path, entries))
             i += 2
         elif arg == "--log-level":
             name, level = _parse_level(value(arg))
@@ -163,7 +180,10 @@ def parse_ros_args(argv: list[str] | None) -> RosArgs:
         elif arg in _FLAGS_WITHOUT_VALUE:
             i += 1
         else:
-            raise RosArgsError(f"unknown ROS argument {arg!r} after --ros-args")
+            raise RosArgsError(
+                f"unknown ROS argument {arg!r} after --ros-args (expected -p, --params-file, "
+                "-r, --log-level, -e or an rcl logging flag; the program's own arguments go "
+                "before --ros-args or after --)")
     return out
 
 
