@@ -12,10 +12,14 @@ embedded-runtime nodes alike)::
     ros2z param set NODE NAME VALUE      # prints the reason and exits 1 when refused
     ros2z param dump NODE
     ros2z service list [-t]
+    ros2z run [--prefix CMD] PACKAGE EXECUTABLE [ARGS...]   # as `ros2 run`
 
 The graph comes from liveliness tokens (``@ros2_lv/<domain>/**``), parameters from the
 nodes' ``~/get_parameters``-style services. ``ROS_DOMAIN_ID`` and
-``ZENOH_SESSION_CONFIG_URI`` apply as for nodes. Output follows ros2cli's wording.
+``ZENOH_SESSION_CONFIG_URI`` apply as for nodes. Output follows ros2cli's wording. Every
+error is one line on stderr naming the argument, what was expected and the fix where there
+is one; the exit status is 1 (2 for a malformed command line). ``run`` needs no Zenoh
+session (:mod:`node_runtime.executables`).
 """
 
 from __future__ import annotations
@@ -33,14 +37,65 @@ from typing import Any
 
 import yaml
 
+from .error_lines import OneLineArgumentParser, one_line, zenoh_error_text
+
 __all__ = ["main", "message_to_ordereddict"]
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
 
 def _fail(text: str) -> int:
-    print(text, file=sys.stderr)
+    print(one_line(text), file=sys.stderr)
     return EXIT_FAIL
+
+
+# -- argument types: a bad value is refused by argparse, naming the argument --------------
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not value > 0 or math.isinf(value):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
+def _topic_name(text: str) -> str:
+    """A topic or service name as given on the command line, made absolute and checked."""
+    from .embedded.names import expand_topic_name
+
+    if "~" in text or "{" in text:
+        raise argparse.ArgumentTypeError(f"{text!r}: give the full name (no '~' or "
+                                         "substitutions), e.g. /chatter")
+    try:
+        return expand_topic_name(text, "ros2z", "/")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _node_name(text: str) -> str:
+    """A node's fully qualified name (a leading '/' is added), checked."""
+    from .embedded.names import validate_namespace, validate_node_name
+
+    fqn = _node_fqn(text)
+    namespace, _, name = fqn.rpartition("/")
+    try:
+        validate_node_name(name)
+        validate_namespace(namespace or "/")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{exc}; e.g. /talker or /robots/talker") from None
+    return fqn
 
 
 def _node_fqn(text: str) -> str:
@@ -104,7 +159,9 @@ class _Cli:
         client = self.node.create_client(srv, f"{node}/{service}")
         try:
             if not client.wait_for_service(timeout):
-                raise LookupError(f"Node not found or not offering {service}: {node}")
+                raise LookupError(f"Node not found or not offering {service}: {node} (no "
+                                  f"reply within {timeout:g} s; `ros2z node list` shows the "
+                                  "nodes, --timeout SEC waits longer)")
             return client.call(request, timeout_sec=timeout)
         finally:
             client.destroy()
@@ -194,15 +251,17 @@ def cmd_topic_echo(cli: _Cli, args: argparse.Namespace) -> int:
     from .embedded.messages import get_message
     from .embedded.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    topic = _node_fqn(args.topic_name)
+    topic = args.topic_name
     pubs = _resolve_topic(cli, topic, args.timeout)
     type_name = args.message_type
     if type_name is None:
         types = names_and_types(pubs, (EntityKind.PUBLISHER,)).get(topic, set())
         if len(types) != 1:
-            return _fail(f"Could not determine the type for the passed topic {topic}"
-                         + (f" (publishers disagree: {sorted(types)})" if types else "")
-                         + "; pass it explicitly")
+            why = f"publishers disagree: {sorted(types)}" if types else \
+                f"no publisher seen within {args.timeout:g} s"
+            return _fail(f"Could not determine the type for the passed topic {topic} ({why}); "
+                         f"pass it explicitly, e.g. ros2z topic echo {topic} "
+                         "std_msgs/msg/String")
         type_name = types.pop()
     try:
         msg_type = get_message(type_name)
@@ -257,7 +316,7 @@ def cmd_topic_hz(cli: _Cli, args: argparse.Namespace) -> int:
 
     from .embedded.keyexpr import strip_slashes
 
-    topic = _node_fqn(args.topic_name)
+    topic = args.topic_name
     key = f"{cli.context.domain_id}/{strip_slashes(topic)}/*/*"
     stamps: deque[float] = deque(maxlen=args.window + 1)
     lock = threading.Lock()
@@ -285,7 +344,10 @@ def cmd_topic_hz(cli: _Cli, args: argparse.Namespace) -> int:
         sub.undeclare()
     if args.duration is not None and time.monotonic() - last_report > 0.5:
         _report_rate(stamps, lock)
-    return EXIT_OK if total[0] else EXIT_FAIL
+    if not total[0]:
+        return _fail(f"No message on {topic} within {time.monotonic() - start:.1f} s "
+                     "(`ros2z topic list` shows the topics)")
+    return EXIT_OK
 
 
 def _report_rate(stamps: deque[float], lock: threading.Lock) -> None:
@@ -332,7 +394,7 @@ def _list_names(cli: _Cli, node: str, prefixes: list[str], timeout: float) -> li
 
 
 def cmd_param_list(cli: _Cli, args: argparse.Namespace) -> int:
-    nodes = [_node_fqn(args.node_name)] if args.node_name else \
+    nodes = [args.node_name] if args.node_name else \
         [n for n in _node_services(cli, args.timeout) if not _hidden(n)]
     status = EXIT_OK
     for node in nodes:
@@ -359,7 +421,7 @@ def _get_values(cli: _Cli, node: str, names: list[str], timeout: float) -> list[
 def cmd_param_get(cli: _Cli, args: argparse.Namespace) -> int:
     from .embedded.parameters import parameter_value_to_python
 
-    node = _node_fqn(args.node_name)
+    node = args.node_name
     try:
         values = _get_values(cli, node, [args.parameter_name], args.timeout)
     except (LookupError, TimeoutError, RuntimeError) as exc:
@@ -381,7 +443,7 @@ def cmd_param_set(cli: _Cli, args: argparse.Namespace) -> int:
     from .embedded.messages import get_service
     from .embedded.parameters import Parameter, value_from_yaml
 
-    node = _node_fqn(args.node_name)
+    node = args.node_name
     value = value_from_yaml(args.value)
     try:
         parameter = Parameter(args.parameter_name, value=value)
@@ -404,7 +466,9 @@ def cmd_param_set(cli: _Cli, args: argparse.Namespace) -> int:
 def cmd_param_dump(cli: _Cli, args: argparse.Namespace) -> int:
     from .embedded.parameters import parameter_value_to_python
 
-    node = _node_fqn(args.node_name)
+    node = args.node_name
+    if args.output_dir and not os.path.isdir(args.output_dir):
+        return _fail(f"--output-dir {args.output_dir}: no such directory (create it first)")
     try:
         names = _list_names(cli, node, [], args.timeout)
         values = _get_values(cli, node, names, args.timeout) if names else []
@@ -424,8 +488,12 @@ def cmd_param_dump(cli: _Cli, args: argparse.Namespace) -> int:
                           sort_keys=True)
     if args.output_dir:
         path = os.path.join(args.output_dir, node.strip("/").replace("/", "__") + ".yaml")
-        with open(path, "w") as fh:
-            fh.write(text)
+        try:
+            with open(path, "w") as fh:
+                fh.write(text)
+        except OSError as exc:
+            return _fail(f"--output-dir {args.output_dir}: cannot write {path}: "
+                         f"{exc.strerror or exc}")
         print(f"Saving to:  {path}")
     else:
         sys.stdout.write(text)
@@ -437,12 +505,12 @@ def cmd_param_dump(cli: _Cli, args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------------------------
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="ros2z", description="ros2cli's node/topic/param/service verbs over rmw_zenoh, "
-        "without ROS 2")
-    parser.add_argument("--timeout", type=float, default=3.0,
+    parser = OneLineArgumentParser(
+        prog="ros2z", description="ros2cli's node/topic/param/service/run verbs over "
+        "rmw_zenoh, without ROS 2")
+    parser.add_argument("--timeout", type=_positive_float, default=3.0, metavar="SEC",
                         help="seconds to wait for discovery and service replies (default 3)")
-    groups = parser.add_subparsers(dest="group", required=True)
+    groups = parser.add_subparsers(dest="command", required=True)
 
     node = groups.add_parser("node", help="nodes").add_subparsers(dest="verb", required=True)
     p = node.add_parser("list", help="list nodes")
@@ -457,40 +525,41 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--include-hidden-topics", action="store_true")
     p.set_defaults(func=cmd_topic_list)
     p = topic.add_parser("echo", help="print messages of a topic")
-    p.add_argument("topic_name")
+    p.add_argument("topic_name", type=_topic_name)
     p.add_argument("message_type", nargs="?", help="e.g. std_msgs/msg/String")
     p.add_argument("--once", action="store_true", help="print one message and exit")
-    p.add_argument("--count", type=int, default=None, help="print N messages and exit")
+    p.add_argument("--count", type=_positive_int, default=None, metavar="N",
+                   help="print N messages and exit")
     p.add_argument("--raw", action="store_true", help="print the CDR bytes as hex")
-    p.add_argument("--qos-depth", type=int, default=10)
+    p.add_argument("--qos-depth", type=_positive_int, default=10, metavar="N")
     p.add_argument("--qos-reliability", choices=["reliable", "best_effort"])
     p.add_argument("--qos-durability", choices=["volatile", "transient_local"])
     p.set_defaults(func=cmd_topic_echo)
     p = topic.add_parser("hz", help="print the rate of a topic")
-    p.add_argument("topic_name")
-    p.add_argument("--window", "-w", type=int, default=10000)
-    p.add_argument("--duration", type=float, default=None,
+    p.add_argument("topic_name", type=_topic_name)
+    p.add_argument("--window", "-w", type=_positive_int, default=10000, metavar="N")
+    p.add_argument("--duration", type=_positive_float, default=None, metavar="SEC",
                    help="stop after this many seconds (default: until Ctrl-C)")
     p.set_defaults(func=cmd_topic_hz)
 
     param = groups.add_parser("param", help="parameters").add_subparsers(dest="verb",
                                                                           required=True)
     p = param.add_parser("list", help="list parameter names")
-    p.add_argument("node_name", nargs="?")
+    p.add_argument("node_name", nargs="?", type=_node_name)
     p.add_argument("--param-prefixes", nargs="*")
     p.set_defaults(func=cmd_param_list)
     p = param.add_parser("get", help="get a parameter")
-    p.add_argument("node_name")
+    p.add_argument("node_name", type=_node_name)
     p.add_argument("parameter_name")
     p.add_argument("--hide-type", action="store_true")
     p.set_defaults(func=cmd_param_get)
     p = param.add_parser("set", help="set a parameter")
-    p.add_argument("node_name")
+    p.add_argument("node_name", type=_node_name)
     p.add_argument("parameter_name")
     p.add_argument("value", help="YAML value: 1, 0.5, true, hello, [1, 2]")
     p.set_defaults(func=cmd_param_set)
     p = param.add_parser("dump", help="print a node's parameters as a parameter file")
-    p.add_argument("node_name")
+    p.add_argument("node_name", type=_node_name)
     p.add_argument("--output-dir")
     p.set_defaults(func=cmd_param_dump)
 
@@ -500,7 +569,21 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("-t", "--show-types", action="store_true")
     p.add_argument("--include-hidden-services", action="store_true")
     p.set_defaults(func=cmd_service_list)
+
+    # Parsed by node_runtime.executables (main() hands it over before argparse sees it);
+    # listed here for `ros2z --help`.
+    groups.add_parser("run", help="run an executable of a package, as `ros2 run` "
+                      "(see ros2z run --help)", add_help=False)
     return parser
+
+
+def _run_verb(argv: list[str]) -> list[str] | None:
+    """What follows ``run`` when ``argv`` is a ``run`` command (global options before it
+    allowed), else None."""
+    i = 0
+    while i < len(argv) and argv[i].startswith("--timeout"):
+        i += 1 if "=" in argv[i] else 2
+    return argv[i + 1:] if i < len(argv) and argv[i] == "run" else None
 
 
 def _detach_stdout() -> None:
@@ -512,12 +595,18 @@ def _detach_stdout() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(sys.argv[1:] if argv is None else argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    run_args = _run_verb(argv)
+    if run_args is not None:
+        from .executables import main as run_main
+
+        return run_main(run_args)
+    args = _parser().parse_args(argv)
     os.environ.setdefault("ZENOH_ROUTER_CHECK_ATTEMPTS", "1")
     try:
         cli = _Cli()
     except Exception as exc:
-        return _fail(f"ros2z: cannot open a Zenoh session: {exc}")
+        return _fail(f"ros2z: cannot open a Zenoh session: {zenoh_error_text(exc)}")
     try:
         return int(args.func(cli, args))
     except KeyboardInterrupt:
@@ -525,6 +614,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. `ros2z topic list | head`
         _detach_stdout()
         return EXIT_OK
+    except (LookupError, ValueError, OSError, TimeoutError, RuntimeError) as exc:
+        command = " ".join(str(getattr(args, k)) for k in ("command", "verb")
+                           if getattr(args, k, None))
+        return _fail(f"ros2z {command}: {type(exc).__name__}: {zenoh_error_text(exc)}")
     finally:
         cli.close()
 

@@ -41,9 +41,16 @@ def print_error(prog: str, text: str) -> None:
 
 class OneLineArgumentParser(argparse.ArgumentParser):
     """``argparse.ArgumentParser`` whose usage errors are one line on stderr (exit 2):
-    ``PROG: error: MESSAGE (usage: ...)``. Subparsers made from it are of this class."""
+    ``PROG: error: MESSAGE (usage: ...)`` when the command's shape is wrong (a missing or
+    unknown argument), ``PROG: error: MESSAGE; see PROG --help`` when a value is. The
+    subparsers made from it are of this class."""
 
     def error(self, message: str) -> NoReturn:
-        usage = one_line(self.format_usage().removeprefix("usage:"))
-        print_error(self.prog, f"error: {message} (usage: {usage}; see {self.prog} --help)")
+        if message.startswith(("the following arguments are required",
+                               "unrecognized arguments")):
+            usage = one_line(self.format_usage().removeprefix("usage:"))
+            text = f"error: {message} (usage: {usage})"
+        else:
+            text = f"error: {message}; see {self.prog} --help"
+        print_error(self.prog, text)
         sys.exit(EXIT_USAGE)
