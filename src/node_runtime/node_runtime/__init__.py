@@ -78,12 +78,11 @@ __all__ = [
     "IntegerRange", "InvalidParameterTypeException", "InvalidParameterValueException",
     "LivelinessPolicy", "LoggingSeverity", "Node", "Parameter",
     "ParameterAlreadyDeclaredException", "ParameterDescriptor", "ParameterImmutableException",
-    "ParameterNotDeclaredException", "ParameterSpec", "ParameterType",
-    "ParameterUninitializedException", "ParameterValue", "QoSProfile", "ReliabilityPolicy",
-    "SetParametersResult", "SingleThreadedExecutor", "Time", "declare_parameter_table",
-    "get_global_executor", "get_logger", "get_message", "get_service", "init", "ok",
-    "qos_profile_parameter_events", "qos_profile_parameters", "qos_profile_sensor_data",
-    "qos_profile_services_default", "qos_profile_system_default", "run_node", "run_nodes",
+    "ParameterNotDeclaredException", "ParameterType", "ParameterUninitializedException",
+    "ParameterValue", "QoSProfile", "ReliabilityPolicy", "SetParametersResult",
+    "SingleThreadedExecutor", "Time", "get_global_executor", "get_logger", "get_message",
+    "get_service", "init", "ok", "qos_profile_parameter_events", "qos_profile_parameters",
+    "qos_profile_sensor_data", "qos_profile_services_default", "qos_profile_system_default",
     "shutdown", "spin", "spin_once", "spin_until_future_complete", "try_shutdown",
 ]
 
@@ -97,6 +96,8 @@ def init(*, args: list[str] | None = None, **kwargs: Any) -> Any:
 # Written against the names above (they import this module), so imported after them.
 from .execution import run_node, run_nodes  # noqa: E402
 from .parameter_table import ParameterSpec, declare_parameter_table  # noqa: E402
+
+__all__ += ["ParameterSpec", "declare_parameter_table", "run_node", "run_nodes"]
 
 
 def __getattr__(name: str) -> Any:

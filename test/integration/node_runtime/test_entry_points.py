@@ -190,7 +190,7 @@ def test_a_malformed_listen_endpoint_is_refused_in_one_line(procs, endpoint: str
     (["param", "set", "/param_demo", "gain"], 2, ["ros2z param set: error:", "value"]),
     (["--timeout", "-1", "node", "list"], 2, ["--timeout", "positive number", "'-1'"]),
     (["topic", "echo", "bad name"], 2, ["topic_name", "'bad name'"]),
-    (["topic", "echo", "/x", "--count", "0"], 2, ["--count", ">= 1", "'0'"]),
+    (["topic", "echo", "/x", "--count", "0"], 2, ["--count", "positive whole number", "'0'"]),
     (["param", "get", "9node", "x"], 2, ["node_name", "'9node'", "e.g. /talker"]),
     (["--timeout", "0.5", "param", "get", "/no_node", "x"], 1,
      ["Node not found", "/no_node", "ros2z node list"]),
@@ -288,3 +288,26 @@ def test_ros2z_run_finds_a_package_through_ament_prefix_path(procs, tmp_path: Pa
     assert prefixed.returncode == 3 and prefixed.stdout == "hello bar:\n"
     hidden = _run(procs, "-m", "node_runtime.cli", "run", "fakepkg", "secret", env=env)
     assert hidden.returncode == 1 and "No executable found" in hidden.stderr
+
+
+def test_ros2z_run_finds_a_colcon_install_space_first(procs, tmp_path: Path) -> None:
+    """After `. install/setup.sh` of a real colcon build, `ros2z run` picks the install
+    space's executable over this environment's (shown by `--prefix echo`, which prints the
+    command instead of running it)."""
+    repo = Path(__file__).resolve().parents[3]
+    env = {k: v for k, v in procs.env.items() if k != "AMENT_PREFIX_PATH"}
+    build = subprocess.run(
+        [str(Path(PY).with_name("colcon")), "--log-base", str(tmp_path / "log"), "build",
+         "--base-paths", str(repo / "src"), "--packages-select", "node_runtime",
+         "--build-base", str(tmp_path / "build"), "--install-base", str(tmp_path / "install"),
+         "--event-handlers", "console_direct-"],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
+    assert build.returncode == 0, build.stdout[-3000:] + build.stderr[-3000:]
+    sourced = subprocess.run(["bash", "-c", f". '{tmp_path}/install/setup.sh' && env -0"],
+                             env=env, capture_output=True, text=True, check=True, timeout=60)
+    env = dict(item.split("=", 1) for item in sourced.stdout.split("\0") if "=" in item)
+    out = _run(procs, "-m", "node_runtime.cli", "run", "--prefix", "echo", "node_runtime",
+               "talker", "--ros-args", "-p", "period:=0.1", env=env)
+    assert out.returncode == 0, out.stderr
+    installed = tmp_path / "install" / "node_runtime" / "lib" / "node_runtime" / "talker"
+    assert out.stdout.split() == [str(installed), "--ros-args", "-p", "period:=0.1"]
