@@ -74,9 +74,10 @@ def bench_reproduction(tmp: Path) -> None:
 def _best_of_3(run: str) -> tuple[float, float, float]:
     """Best-of-3 stepping and diagnostics time of one run through the runner, and of the
     bare loop (``plant.step`` and ``controller.step`` only), s."""
-    from experiments.reproduce import resolve_scenario, table_i_variant
+    from experiments.reproduce import table_i_variant
     from experiments.runner import build_controller, build_plant, run_controller
     from experiments.scenario import scenario_signals
+    from experiments.scenario_file import resolve_scenario
 
     scen_name, ctrl_name = run.split("__")
     base = scen_name.removesuffix("_table_i")
@@ -107,9 +108,9 @@ def _best_of_3(run: str) -> tuple[float, float, float]:
 
 def _tiled_run(copies: int):
     """exp2's selfish-constrained run repeated ``copies`` times end to end (15 s each)."""
-    from experiments.reproduce import resolve_scenario
     from experiments.rundata import RunData
     from experiments.runner import run_controller
+    from experiments.scenario_file import resolve_scenario
 
     sc = resolve_scenario("exp2_constrained")
     res = run_controller(sc, sc.controller("selfish-constrained"))

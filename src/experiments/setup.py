@@ -16,7 +16,9 @@ setup(
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
     ],
-    install_requires=["setuptools"],
+    install_requires=[
+        "setuptools", "heli_contract", "heli_sim", "epsac_controller", "lqr_controller",
+    ],
     zip_safe=True,
     maintainer="EPSAC helicopter maintainers",
     maintainer_email="maintainers@epsac-heli.invalid",

@@ -11,9 +11,10 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>heli_sim</exec_depend>
+  <exec_depend>heli_contract</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <test_depend>heli_sim</test_depend>  <!-- the closed-loop tests run the plant -->
   <test_depend>python3-pytest</test_depend>
 
   <export>

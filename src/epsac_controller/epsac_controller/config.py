@@ -1,14 +1,15 @@
 """Configuration of the MIMO EPSAC controller: :class:`EpsacConfig`.
 
-Defaults are the paper's tuning (Section III), read from :mod:`heli_sim.paper`: the
+Defaults are the paper's tuning (Section III), read from :mod:`heli_contract.paper`: the
 internal model is the transfer matrix (15) around the operating point
 ``(θ, ψ) = (0, 0)``, ``(V_mp, V_my) = (18.05, −7.5) V``; ``N1 = 1``, ``N2 = 10``,
 ``Nu = 1``; noise filters ``1/(1−q⁻¹)²`` for pitch and ``1/(1−q⁻¹)`` for yaw; input
 ranges ``[0, 20] V`` and ``[−10, 10] V``; ``Ts = 0.01 s``. Everything is general: any
 ``n_y × n_u`` transfer matrix of strictly proper continuous entries.
 
-The dataclass is frozen and validated on construction: a refused value raises
-:class:`ValueError` whose message starts with the field's name.
+The dataclass is frozen and validated on construction: a refused value (or an unknown
+field) raises :class:`~heli_contract.validation.FieldError` whose message starts with
+the field's name and whose ``.field`` is that name.
 """
 
 from __future__ import annotations
@@ -20,8 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from heli_sim import paper
-from heli_sim.validation import (
+from heli_contract import paper
+from heli_contract.validation import (
+    FieldError,
     as_choice,
     as_float,
     as_float_tuple,
@@ -31,6 +33,7 @@ from heli_sim.validation import (
     as_nested_float,
     broadcast,
     plain,
+    refuse_unknown_fields,
 )
 
 __all__ = ["CONSTRAINT_MODES", "STRATEGIES", "EpsacConfig"]
@@ -63,6 +66,7 @@ def _strip_leading_zeros(poly: tuple[float, ...]) -> tuple[float, ...]:
     return poly[k:]
 
 
+@refuse_unknown_fields("EpsacConfig")
 @dataclass(frozen=True)
 class EpsacConfig:
     """Tuning and model of :class:`~epsac_controller.EpsacController` (paper defaults).
@@ -164,22 +168,30 @@ class EpsacConfig:
         n_u = len(num[0])
         for i, row in enumerate(num):
             if len(row) != n_u:
-                raise ValueError(
-                    f"model_num[{i}]: expected {n_u} entries (one per input), got {len(row)}"
+                raise FieldError(
+                    "model_num",
+                    f"model_num[{i}]: expected {n_u} entries (one per input), got {len(row)}",
+                    row,
                 )
         if len(den) != n_y or any(len(row) != n_u for row in den):
-            raise ValueError(f"model_den: expected the shape of model_num ({n_y} x {n_u})")
+            raise FieldError(
+                "model_den", f"model_den: expected the shape of model_num ({n_y} x {n_u})", den
+            )
         num = tuple(tuple(_strip_leading_zeros(p) for p in row) for row in num)
         den = tuple(tuple(_strip_leading_zeros(p) for p in row) for row in den)
         for i in range(n_y):
             for j in range(n_u):
                 if den[i][j][0] == 0.0:
-                    raise ValueError(f"model_den[{i}][{j}]: must not be zero")
+                    raise FieldError(
+                        "model_den", f"model_den[{i}][{j}]: must not be zero", den[i][j]
+                    )
                 if any(c != 0.0 for c in num[i][j]) and len(num[i][j]) >= len(den[i][j]):
-                    raise ValueError(
+                    raise FieldError(
+                        "model_num",
                         f"model_num[{i}][{j}]: the entry must be strictly proper "
                         f"(deg num < deg den), got degrees {len(num[i][j]) - 1} and "
-                        f"{len(den[i][j]) - 1}"
+                        f"{len(den[i][j]) - 1}",
+                        num[i][j],
                     )
         v["model_num"], v["model_den"] = num, den
 
@@ -189,13 +201,15 @@ class EpsacConfig:
         v["N2"] = as_int_tuple("N2", broadcast(self.N2, n_y), n_y, minimum=1)
         for i, (n1, n2) in enumerate(zip(v["N1"], v["N2"], strict=True)):
             if n2 < n1:
-                raise ValueError(f"N2[{i}]: must be >= N1[{i}] = {n1}, got {n2}")
+                raise FieldError("N2", f"N2[{i}]: must be >= N1[{i}] = {n1}, got {n2}", n2)
         v["Nu"] = as_int_tuple("Nu", broadcast(self.Nu, n_u), n_u, minimum=1)
         longest = max(v["N2"])
         for j, nu in enumerate(v["Nu"]):
             if nu > longest:
-                raise ValueError(
-                    f"Nu[{j}]: must be <= N2 (the longest prediction horizon, {longest}), got {nu}"
+                raise FieldError(
+                    "Nu",
+                    f"Nu[{j}]: must be <= N2 (the longest prediction horizon, {longest}), got {nu}",
+                    nu,
                 )
 
         v["noise_c"] = self._polynomials("noise_c", self.noise_c, n_y, stable=True)
@@ -205,7 +219,8 @@ class EpsacConfig:
         v["u_max"] = as_float_tuple("u_max", broadcast(self.u_max, n_u), n_u)
         for j, (lo, hi) in enumerate(zip(v["u_min"], v["u_max"], strict=True)):
             if lo >= hi:
-                raise ValueError(f"u_min[{j}]: must be < u_max[{j}] = {hi}, got {lo}")
+                raise FieldError("u_min", f"u_min[{j}]: must be < u_max[{j}] = {hi}, got {lo}",
+                                 lo)
         v["slew_rate"] = as_float_tuple(
             "slew_rate", broadcast(self.slew_rate, n_u), n_u, positive=True, allow_inf=True
         )
@@ -213,7 +228,8 @@ class EpsacConfig:
         v["y_max"] = as_float_tuple("y_max", broadcast(self.y_max, n_y), n_y, allow_inf=True)
         for i, (lo, hi) in enumerate(zip(v["y_min"], v["y_max"], strict=True)):
             if lo >= hi or lo == math.inf or hi == -math.inf:
-                raise ValueError(f"y_min[{i}]: must be < y_max[{i}] = {hi}, got {lo}")
+                raise FieldError("y_min", f"y_min[{i}]: must be < y_max[{i}] = {hi}, got {lo}",
+                                 lo)
         v["output_bound_weight"] = as_float_tuple(
             "output_bound_weight", broadcast(self.output_bound_weight, n_y), n_y, positive=True
         )
@@ -224,23 +240,32 @@ class EpsacConfig:
         v["pairing"] = as_int_tuple("pairing", self.pairing, minimum=0)
         if v["strategy"] == "selfish":
             if n_y != n_u:
-                raise ValueError(
+                raise FieldError(
+                    "strategy",
                     f"strategy: 'selfish' needs a square model (one input per output), got "
-                    f"{n_y} outputs x {n_u} inputs"
+                    f"{n_y} outputs x {n_u} inputs",
+                    v["strategy"],
                 )
         if n_y == n_u and sorted(v["pairing"]) != list(range(n_u)):
-            raise ValueError(
+            raise FieldError(
+                "pairing",
                 f"pairing: must be a permutation of 0..{n_u - 1} (input serving each "
-                f"output), got {v['pairing']}"
+                f"output), got {v['pairing']}",
+                v["pairing"],
             )
         if n_y != n_u and v["pairing"] != tuple(range(len(v["pairing"]))):
-            raise ValueError("pairing: only used by the selfish strategy (square models)")
+            raise FieldError(
+                "pairing", "pairing: only used by the selfish strategy (square models)",
+                v["pairing"],
+            )
         if v["strategy"] == "selfish":
             for i, j in enumerate(v["pairing"]):
                 if v["Nu"][j] > v["N2"][i]:
-                    raise ValueError(
+                    raise FieldError(
+                        "Nu",
                         f"Nu[{j}]: must be <= N2[{i}] = {v['N2'][i]} (the horizon of the "
-                        f"output its selfish player serves), got {v['Nu'][j]}"
+                        f"output its selfish player serves), got {v['Nu'][j]}",
+                        v["Nu"][j],
                     )
 
         v["nash_tol"] = as_float("nash_tol", self.nash_tol, positive=True)
@@ -257,20 +282,26 @@ class EpsacConfig:
     ) -> tuple[tuple[float, ...], ...]:
         polys = as_nested_float(name, value, 2)
         if len(polys) != n_y:
-            raise ValueError(
-                f"{name}: expected {n_y} polynomials (one per output), got {len(polys)}"
+            raise FieldError(
+                name,
+                f"{name}: expected {n_y} polynomials (one per output), got {len(polys)}",
+                value,
             )
         out = []
         for i, poly in enumerate(polys):
             if poly[0] == 0.0:
-                raise ValueError(f"{name}[{i}]: the q^0 coefficient must not be zero, got {poly}")
+                raise FieldError(
+                    name, f"{name}[{i}]: the q^0 coefficient must not be zero, got {poly}", poly
+                )
             if stable and len(poly) > 1:
                 # roots in z of c0 z^m + c1 z^(m-1) + ... + cm
                 radius = float(np.max(np.abs(np.roots(poly))))
                 if radius >= 1.0:
-                    raise ValueError(
+                    raise FieldError(
+                        name,
                         f"{name}[{i}]: roots must lie strictly inside the unit circle (the "
-                        f"noise estimate filters by D/C), got a root of modulus {radius:.6g}"
+                        f"noise estimate filters by D/C), got a root of modulus {radius:.6g}",
+                        poly,
                     )
             out.append(tuple(poly))
         return tuple(out)
@@ -292,10 +323,11 @@ class EpsacConfig:
         return tuple(f.name for f in fields(cls))
 
     def replace(self, **changes: object) -> EpsacConfig:
-        """A validated copy with ``changes`` applied (``ValueError`` naming the field)."""
+        """A validated copy with ``changes`` applied (``FieldError`` naming the field)."""
         unknown = sorted(set(changes) - set(self.field_names()))
         if unknown:
-            raise ValueError(f"{unknown[0]}: not an EpsacConfig field")
+            raise FieldError(unknown[0], f"{unknown[0]}: not an EpsacConfig field",
+                             changes[unknown[0]])
         values = {name: getattr(self, name) for name in self.field_names()}
         values.update(changes)
         return EpsacConfig(**values)
@@ -333,13 +365,14 @@ class EpsacConfig:
     def from_parameters(cls, params: Mapping[str, Any]) -> EpsacConfig:
         """Inverse of :meth:`as_parameters`; absent parameters keep their defaults.
 
-        Raises ``ValueError`` naming an unknown parameter, or an incomplete nested one.
+        Raises ``FieldError`` naming an unknown parameter, or an incomplete nested one.
         """
         base = cls()
         flat = {k: v for k, v in params.items() if "." not in k}
         unknown = sorted(set(flat) - set(cls.field_names()))
         if unknown:
-            raise ValueError(f"{unknown[0]}: not an EpsacConfig parameter")
+            raise FieldError(unknown[0], f"{unknown[0]}: not an EpsacConfig parameter",
+                             params[unknown[0]])
         values: dict[str, Any] = dict(flat)
         outs = tuple(values.get("output_names", base.output_names))
         ins = tuple(values.get("input_names", base.input_names))
@@ -354,9 +387,11 @@ class EpsacConfig:
                 expected = {f"{name}.{o}" for o in outs}
             if keys != expected:
                 bad = sorted(keys ^ expected)[0]
-                raise ValueError(
+                raise FieldError(
+                    bad,
                     f"{bad}: {name} needs exactly one parameter per "
-                    f"{'output and input' if name.startswith('model') else 'output'}"
+                    f"{'output and input' if name.startswith('model') else 'output'}",
+                    nested.get(bad),
                 )
             if name.startswith("model"):
                 values[name] = [[nested[f"{name}.{o}.{i}"] for i in ins] for o in outs]
@@ -365,6 +400,7 @@ class EpsacConfig:
             for k in keys:
                 del nested[k]
         if nested:
-            raise ValueError(f"{sorted(nested)[0]}: not an EpsacConfig parameter")
+            bad = sorted(nested)[0]
+            raise FieldError(bad, f"{bad}: not an EpsacConfig parameter", nested[bad])
         return cls(**values)
 

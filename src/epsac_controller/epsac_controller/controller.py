@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -57,9 +58,10 @@ from epsac_controller.prediction import (
     solidary_hessian,
 )
 from epsac_controller.qp import INFTY, FixedQp, QpResult
-from heli_sim.validation import as_array, as_vector
+from heli_contract.controller import Measurement
+from heli_contract.validation import FieldError, as_array, as_vector
 
-__all__ = ["EpsacController", "base_update", "slew_window"]
+__all__ = ["EpsacController", "base_update", "controller_from_fields", "slew_window"]
 
 FloatArray = NDArray[np.float64]
 
@@ -112,7 +114,7 @@ class _Plan:
     """Everything derived from one configuration: matrices, gains, QPs.
 
     Built completely before it replaces the previous plan, so a configuration that
-    cannot be built (``ValueError``) leaves the controller as it was.
+    cannot be built (``FieldError``) leaves the controller as it was.
     """
 
     def __init__(self, cfg: EpsacConfig) -> None:
@@ -272,7 +274,8 @@ class EpsacController:
 
     ``step(y, r)`` returns the absolute input voltages to apply over the next sample;
     :attr:`diagnostics` describes the last step; :meth:`reconfigure` changes fields at
-    run time without a bump; :meth:`reset` forgets the past.
+    run time without a bump; :meth:`reset` forgets the past. It implements
+    :class:`heli_contract.controller.Controller` and measures the outputs ``[θ, ψ]``.
 
     Example:
         >>> from epsac_controller import EpsacConfig, EpsacController
@@ -282,10 +285,14 @@ class EpsacController:
         'epsac'
     """
 
+    #: What :meth:`step` takes as ``y``: the measured outputs.
+    measurement: ClassVar[Measurement] = "outputs"
+
     def __init__(self, config: EpsacConfig | None = None) -> None:
         cfg = EpsacConfig() if config is None else config
         if not isinstance(cfg, EpsacConfig):
-            raise ValueError(f"config: expected an EpsacConfig, got {type(cfg).__name__}")
+            raise FieldError("config", f"config: expected an EpsacConfig, got {type(cfg).__name__}",
+                             cfg)
         self._plan = _Plan(cfg)
         self.reset()
 
@@ -366,7 +373,8 @@ class EpsacController:
         """Change configuration fields at run time, bumplessly.
 
         The new configuration is validated and every matrix and QP rebuilt *before*
-        anything changes; a refused change raises ``ValueError`` naming the field and
+        anything changes; a refused change raises
+        :class:`~heli_contract.validation.FieldError` naming the field (``.field``) and
         leaves the controller exactly as it was. The model state, the last applied
         input and the disturbance history are kept, so switching strategy, constraint
         mode, horizons, weights or limits mid-run causes no jump beyond what the new
@@ -667,6 +675,13 @@ class EpsacController:
             f"r: expected shape ({n_y},) or (H, {n_y}) (a trajectory r(t+1)…r(t+H)), "
             f"got {np.shape(ref)}"
         )
+
+
+def controller_from_fields(fields: Mapping[str, Any]) -> EpsacController:
+    """The controller configured with ``fields`` (:class:`EpsacConfig` keyword arguments;
+    absent fields keep the paper's defaults): the factory of the ``"epsac"`` controller
+    type (:data:`heli_contract.controller.CONTROLLER_FACTORIES`)."""
+    return EpsacController(EpsacConfig(**fields))
 
 
 def _rebuilt_history(history: FloatArray, old_len: int, plan: _Plan) -> FloatArray:

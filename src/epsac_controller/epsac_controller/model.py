@@ -17,6 +17,8 @@ import numpy as np
 import scipy.signal
 from numpy.typing import NDArray
 
+from heli_contract.validation import FieldError
+
 __all__ = [
     "DiscreteModel",
     "discretise_transfer_matrix",
@@ -76,7 +78,9 @@ def discretise_transfer_matrix(
                 continue
             Ac, Bc, Cc, Dc = scipy.signal.tf2ss(b, a)
             if np.any(np.abs(Dc) > 0.0):
-                raise ValueError(f"model_num[{i}][{j}]: the entry must be strictly proper")
+                raise FieldError("model_num",
+                                 f"model_num[{i}][{j}]: the entry must be strictly proper",
+                                 num[i][j])
             Ad, Bd, Cd, _Dd, _ = scipy.signal.cont2discrete((Ac, Bc, Cc, Dc), Ts, method="zoh")
             blocks.append((i, j, np.asarray(Ad), np.asarray(Bd), np.asarray(Cd)))
     n_states = sum(blk[2].shape[0] for blk in blocks)

@@ -24,6 +24,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from heli_contract.validation import FieldError
+
 __all__ = [
     "block_offsets",
     "difference_matrix",
@@ -112,19 +114,21 @@ def solidary_hessian(G: FloatArray, penalty: FloatArray) -> FloatArray:
 def solidary_gain(G: FloatArray, penalty: FloatArray) -> FloatArray:
     """``K`` with ``U* = K (R − Ȳ)``: eq (11) ``U* = −H⁻¹f``, ``f = −Gᵀ(R − Ȳ)``.
 
-    Raises ``ValueError`` when ``H`` is not positive definite (a move that no predicted
+    Raises ``FieldError`` (``N2``) when ``H`` is not positive definite (a move that no predicted
     output sees, e.g. ``Nu`` beyond what ``N1..N2`` observe, and no move weight).
     """
     H = solidary_hessian(G, penalty)
     try:
         chol = np.linalg.cholesky(H)
     except np.linalg.LinAlgError:
-        raise ValueError(
+        raise FieldError(
+            "N2",
             "N2: the solidary Hessian GᵀG is singular (some move affects no predicted "
             "output); lengthen N2, shorten Nu, or set move_weight > 0"
         ) from None
     if np.linalg.cond(chol) ** 2 > 1e12:
-        raise ValueError(
+        raise FieldError(
+            "N2",
             f"N2: the solidary Hessian is ill-conditioned (cond {np.linalg.cond(H):.3g}); "
             "lengthen N2, shorten Nu, or set move_weight > 0"
         )
@@ -168,8 +172,9 @@ def selfish_gain(
 ) -> FloatArray:
     """``K`` with the unconstrained selfish Nash point ``U* = K (R − Ȳ)`` (eqs 9-11).
 
-    Raises ``ValueError`` when a player's own Hessian ``G_ijᵀG_ij + λ_j Δ_jᵀΔ_j`` is
-    singular or the stacked conditions have no unique solution.
+    Raises ``FieldError`` (``N2``, ``pairing``) when a player's own Hessian
+    ``G_ijᵀG_ij + λ_j Δ_jᵀΔ_j`` is singular or the stacked conditions have no unique
+    solution.
     """
     rows = block_offsets([b - a + 1 for a, b in zip(n1, n2, strict=True)])
     cols = block_offsets(list(nu))
@@ -177,13 +182,15 @@ def selfish_gain(
         G_ij = G[rows[i], cols[j]]
         own = G_ij.T @ G_ij + penalty[cols[j], cols[j]]
         if np.linalg.matrix_rank(own) < own.shape[0]:
-            raise ValueError(
+            raise FieldError(
+                "N2",
                 f"N2[{i}]: the selfish player of input {j} cannot move output {i} with all "
                 f"its Nu[{j}] moves (singular own Hessian); lengthen N2 or shorten Nu"
             )
     M, E = selfish_system(G, n1, n2, nu, pairing, penalty)
     if np.linalg.cond(M) > 1e12:
-        raise ValueError(
+        raise FieldError(
+            "pairing",
             "pairing: the selfish game has no unique unconstrained Nash point for this "
             f"model and pairing (cond {np.linalg.cond(M):.3g})"
         )

@@ -32,7 +32,7 @@ METRICS_FORMAT = "heli-experiments/metrics/1"
 
 
 def _paper_limits() -> tuple[tuple[float, float], tuple[float, float]]:
-    from heli_sim import paper
+    from heli_contract import paper
 
     return tuple(paper.V_MIN), tuple(paper.V_MAX)  # type: ignore[return-value]
 
@@ -122,7 +122,7 @@ def metrics_document(entries: Sequence[tuple[str, dict[str, Any]]], *,
                      table2_scenario: str | None = None,
                      command: str | None = None) -> dict[str, Any]:
     """The ``metrics.json`` document for run entries ``[(run name, entry), ...]``."""
-    from heli_sim import paper
+    from heli_contract import paper
 
     runs = dict(entries)
     by_scenario: dict[str, list[dict[str, Any]]] = {}

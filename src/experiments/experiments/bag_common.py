@@ -4,12 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["BAG_VERSION", "DIAGNOSTIC_KEYS", "BagError", "typestore"]
+__all__ = ["BAG_VERSION", "BagError", "typestore"]
 
 #: rosbag2 metadata version written (Jazzy's).
 BAG_VERSION = 9
-#: Diagnostics keys the analysis reads (``requested_*``: the voltage before clipping).
-DIAGNOSTIC_KEYS: tuple[str, ...] = ("requested_v_mp", "requested_v_my", "solve_time_s")
 
 
 class BagError(ValueError):

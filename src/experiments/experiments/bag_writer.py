@@ -9,7 +9,8 @@ step ``k`` the bag holds, all stamped and logged at sim time ``t_k``, in this or
   (a scenario node publishes on change; the analysis holds the latest value);
 - ``/joint_states``: measured ``[θ, ψ]`` and ``[θ̇, ψ̇]`` at ``t_k``;
 - ``/motor_voltages``: the command answering that state, applied over ``[t_k, t_k+1)``;
-- ``/diagnostics``: one ``DiagnosticStatus`` with the controller's diagnostics as strings.
+- ``/diagnostics``: one ``DiagnosticStatus`` with the controller's diagnostics as strings
+  (:mod:`heli_contract.diagnostics`).
 
 The payloads come from bulk encoders (:mod:`experiments.cdr`) that write the same bytes
 as ``rosbags``' serialiser, at half the cost; ``serializer="rosbags"`` uses the latter.
@@ -19,7 +20,6 @@ from __future__ import annotations
 
 import shutil
 from collections.abc import Mapping, Sequence
-from operator import itemgetter
 from pathlib import Path
 from typing import Any
 
@@ -34,45 +34,25 @@ from experiments.cdr import (
     layout_float64_multiarray,
     layout_joint_state,
 )
-from experiments.contract import JOINT_NAMES, TOPIC_TYPES, change_steps
 from experiments.rundata import RunData
+from experiments.scenario import change_steps
+from heli_contract.diagnostics import (
+    HARDWARE_ID,
+    encode_status,
+    status_level,
+    status_message,
+    value_columns,
+)
+from heli_contract.topics import BAG_TOPIC_TYPES, JOINT_NAMES
 
 __all__ = ["write_run_bag"]
 
 
-def _diag_value(value: object) -> str:
-    """A diagnostics value as text: floats by ``repr`` (exact round trip), bools as
-    ``true``/``false``, ``None`` as empty, sequences as ``[a, b]``."""
-    cls = type(value)
-    if cls is float:
-        return repr(value)
-    if cls is str:
-        return value  # type: ignore[return-value]
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(float(value))
-    if isinstance(value, np.floating):
-        return repr(float(value))
-    if value is None:
-        return ""
-    if isinstance(value, list | tuple | np.ndarray):
-        return "[" + ", ".join(_diag_value(v) for v in value) + "]"
-    return str(value)
-
-
-def _diag_level(diag: Mapping[str, Any]) -> int:
-    """``DiagnosticStatus`` level: WARN (1) when the controller fell back, else OK (0)."""
-    try:
-        return 1 if int(diag.get("fallbacks", 0) or 0) > 0 else 0
-    except (TypeError, ValueError):
-        return 0
-
-
-def _diag_fields(diag: Mapping[str, Any], node: str) -> tuple[int, str, str, str,
-                                                                 list[tuple[str, str]]]:
-    return (_diag_level(diag), node, str(diag.get("solver_status", "")), "heli",
-            [(str(key), _diag_value(val)) for key, val in diag.items()])
+def _status_args(diag: Mapping[str, Any], node: str) -> tuple[int, str, str, str,
+                                                              list[tuple[str, str]]]:
+    """:func:`~experiments.cdr.encode_diagnostic_array`'s status arguments."""
+    fields = encode_status(diag, node)
+    return fields.level, fields.name, fields.message, fields.hardware_id, list(fields.values)
 
 
 def _payloads_rosbags(run: RunData, diagnostics: Sequence[Mapping[str, Any]],
@@ -114,9 +94,10 @@ def _payloads_rosbags(run: RunData, diagnostics: Sequence[Mapping[str, Any]],
                               for j in range(len(cstamps))]
     diags = []
     for j, ns in enumerate(cstamps):
-        level, name, message, hwid, values = _diag_fields(diagnostics[j], node)
-        status = DStatus(level=level, name=name, message=message, hardware_id=hwid,
-                         values=[KeyValue(key=k, value=v) for k, v in values])
+        fields = encode_status(diagnostics[j], node)
+        status = DStatus(level=fields.level, name=fields.name, message=fields.message,
+                         hardware_id=fields.hardware_id,
+                         values=[KeyValue(key=k, value=v) for k, v in fields.values])
         diags.append(ser(DArray(header=header(ns), status=[status]), DArray.__msgtype__))
     out["/diagnostics"] = diags
     return out
@@ -161,46 +142,18 @@ def _payloads_fast(run: RunData, diagnostics: Sequence[Mapping[str, Any]],
     }
     cache: dict[str, bytes] = {}
     stamps = run.command_stamps_ns.tolist()
-    columns = _diag_columns(diagnostics)
+    columns = value_columns(diagnostics)
     if columns is None:
         out["/diagnostics"] = [
-            encode_diagnostic_array(ns, *_diag_fields(diagnostics[j], node), _cache=cache)
+            encode_diagnostic_array(ns, *_status_args(diagnostics[j], node), _cache=cache)
             for j, ns in enumerate(stamps)]
         return out
     keys, texts = columns
-    levels = [_diag_level(d) for d in diagnostics]
-    messages = [str(d.get("solver_status", "")) for d in diagnostics]
-    out["/diagnostics"] = encode_diagnostic_arrays(stamps, levels, node, messages, "heli",
+    levels = [status_level(d) for d in diagnostics]
+    messages = [status_message(d) for d in diagnostics]
+    out["/diagnostics"] = encode_diagnostic_arrays(stamps, levels, node, messages, HARDWARE_ID,
                                                    keys, texts)
     return out
-
-
-def _diag_columns(diagnostics: Sequence[Mapping[str, Any]]
-                  ) -> tuple[list[str], list[list[str]]] | None:
-    """Keys and per-key value texts when every dict has the same keys in the same order
-    (what a controller's ``as_dict()`` gives); ``None`` otherwise. Formats a column at a
-    time: the same texts as :func:`_diag_value`, a fifth of the cost."""
-    if not diagnostics:
-        return None
-    keys = list(diagnostics[0])
-    if not keys or any(list(d) != keys for d in diagnostics):  # same keys, same order
-        return None
-    getter = itemgetter(*keys)
-    rows = [getter(d) for d in diagnostics]
-    if len(keys) == 1:
-        rows = [(value,) for value in rows]
-    texts = []
-    for column in zip(*rows, strict=True):
-        kinds = set(map(type, column))
-        if kinds == {float}:
-            texts.append(list(map(repr, column)))
-        elif kinds == {str}:
-            texts.append(list(column))
-        elif kinds == {int}:
-            texts.append(list(map(str, column)))
-        else:
-            texts.append([_diag_value(v) for v in column])
-    return [str(k) for k in keys], texts
 
 
 def write_run_bag(path: str | Path, run: RunData, diagnostics: Sequence[Mapping[str, Any]],
@@ -252,7 +205,7 @@ def write_run_bag(path: str | Path, run: RunData, diagnostics: Sequence[Mapping[
         # No offered QoS profiles are recorded: every topic of the graph uses the default
         # (reliable, volatile, keep last 10), which is what a player falls back to.
         conns = {topic: writer.add_connection(topic, msgtype, typestore=ts)
-                 for topic, msgtype in TOPIC_TYPES.items()}
+                 for topic, msgtype in BAG_TOPIC_TYPES.items()}
         write = writer.write
         c_clock, c_sp, c_dist = conns["/clock"], conns["/setpoint"], conns["/disturbance"]
         c_js, c_mv, c_diag = conns["/joint_states"], conns["/motor_voltages"], conns["/diagnostics"]

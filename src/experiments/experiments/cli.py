@@ -108,7 +108,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from experiments.reproduce import resolve_scenario, run_pipeline
+    from experiments.reproduce import run_pipeline
+    from experiments.scenario_file import resolve_scenario
 
     scenario = resolve_scenario(args.scenario)
     out = args.out if args.out is not None else Path("out") / scenario.name

@@ -14,8 +14,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from experiments.contract import change_steps
-from experiments.scenario import Scenario, ScenarioError, scenario_signals
+from experiments.scenario import Scenario, ScenarioError, change_steps, scenario_signals
+from experiments.scenario_file import resolve_scenario
 
 __all__ = ["NODE_PARAMETERS", "ScenarioPlayer", "load_node_parameters",
            "scenario_from_parameters"]
@@ -103,18 +103,16 @@ def _checked(params: Mapping[str, Any], source: str) -> dict[str, Any]:
     for name, value in params.items():
         if name not in NODE_PARAMETERS:
             raise ScenarioError(source, str(name), "unknown parameter (known: "
-                                f"{', '.join(NODE_PARAMETERS)})")
+                                f"{', '.join(NODE_PARAMETERS)})", value=value)
         default = NODE_PARAMETERS[name][0]
         if not isinstance(value, type(default)):
             raise ScenarioError(source, name, f"expected {type(default).__name__},"
-                                f" got {value!r}")
+                                f" got {value!r}", value=value)
         out[name] = value
     return out
 
 
 def scenario_from_parameters(params: Mapping[str, Any], source: str = "<parameters>") -> Scenario:
     """The scenario the scenario node's parameters name (validated like a scenario file)."""
-    from experiments.reproduce import resolve_scenario
-
     checked = _checked(params, source)
     return resolve_scenario(checked["scenario"])

@@ -21,18 +21,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from experiments.analysis import analyse_bag, metrics_document
 from experiments.parallel import default_jobs, fork_map
 from experiments.recording import record_run
 from experiments.runner import prepare_run, run_controller, run_name
-from experiments.scenario import (
-    PlantSpec,
-    Scenario,
-    ScenarioError,
+from experiments.scenario import PlantSpec, Scenario
+from experiments.scenario_file import (
     load_scenario,
-    scenario_from_mapping,
+    resolve_scenario,
+    scenario_dir,
+    shipped_scenarios,
 )
 
 __all__ = [
@@ -71,54 +69,6 @@ class PipelineError(RuntimeError):
 
 def _stderr(line: str) -> None:
     print(line, file=sys.stderr, flush=True)
-
-
-def scenario_dir() -> Path:
-    """Directory of the shipped scenario files (source tree or installed share/)."""
-    here = Path(__file__).resolve().parent.parent / "config" / "scenarios"
-    if here.is_dir():
-        return here
-    installed = Path(sys.prefix) / "share" / "experiments" / "config" / "scenarios"
-    if installed.is_dir():
-        return installed
-    try:  # a colcon/ament install
-        from ament_index_python.packages import get_package_share_directory
-
-        return Path(get_package_share_directory("experiments")) / "config" / "scenarios"
-    except Exception:
-        return here
-
-
-def shipped_scenarios() -> dict[str, Path]:
-    """Shipped scenario names and files."""
-    return {p.stem: p for p in sorted(scenario_dir().glob("*.yaml"))}
-
-
-def resolve_scenario(arg: str | Path) -> Scenario:
-    """A scenario from a file, a shipped scenario's name, or a bag directory / its
-    ``run.yaml`` (which repeats that run).
-
-    Raises:
-        ScenarioError: Not found, or refused by the validator.
-    """
-    path = Path(arg)
-    if path.is_dir() and (path / "run.yaml").is_file():
-        path = path / "run.yaml"
-    if path.is_file() and path.name == "run.yaml":
-        try:
-            info = yaml.safe_load(path.read_text(encoding="utf-8"))
-        except (OSError, yaml.YAMLError) as err:
-            raise ScenarioError(str(path), "", f"cannot read run.yaml: {err}") from None
-        if not isinstance(info, dict) or "scenario" not in info:
-            raise ScenarioError(str(path), "scenario", "run.yaml has no 'scenario' entry")
-        return scenario_from_mapping(info["scenario"], source=f"{path}#scenario")
-    if path.is_file():
-        return load_scenario(path)
-    shipped = shipped_scenarios()
-    if str(arg) in shipped:
-        return load_scenario(shipped[str(arg)])
-    raise ScenarioError(str(arg), "", "no such scenario file, bag directory or shipped scenario"
-                                      f" (shipped: {', '.join(shipped)})")
 
 
 def table_i_variant(scenario: Scenario) -> Scenario:

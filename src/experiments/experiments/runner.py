@@ -7,17 +7,17 @@ in force at ``t_k``, over ``[t_k, t_k+1)`` (zero-order hold). Setpoints and dist
 are held between events. No clock, no threads, no randomness beyond the plant's own
 seeded noise (off by default): a run is a pure function of its scenario.
 
-The cores are used as they are: :mod:`heli_sim` for the plant, :mod:`epsac_controller`
-and :mod:`lqr_controller` for the controllers.
+The cores are used as they are: :mod:`heli_sim` for the plant, and the controller
+types of the registry (:mod:`heli_contract.controller`: ``epsac``, ``lqr``) through the
+controller interface, each given the measurement it declares.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import re
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -25,6 +25,8 @@ import numpy as np
 
 from experiments.rundata import RunData
 from experiments.scenario import ControllerSpec, Scenario, ScenarioError, scenario_signals
+from heli_contract.controller import CONTROLLER_TYPES, Controller, make_controller
+from heli_contract.validation import FieldError
 
 __all__ = [
     "PreparedRun",
@@ -111,16 +113,6 @@ class RunResult:
         }
 
 
-def _named_key(keys: Iterable[str], error: str) -> str | None:
-    """The key an error message of a configuration names: the longest of ``keys`` that
-    starts the message (``"N2: must be >= 1"``), or the quoted one of an unknown keyword
-    argument; ``None`` if neither."""
-    names = sorted((k for k in keys if re.match(rf"{re.escape(k)}\b", error)), key=len,
-                   reverse=True)
-    quoted = re.search(r"keyword argument '(\w+)'", error)
-    return names[0] if names else (quoted.group(1) if quoted else None)
-
-
 def build_plant(scenario: Scenario) -> tuple[Any, dict[str, Any]]:
     """The :class:`heli_sim.HeliPlant` of ``scenario`` and its full description.
 
@@ -133,10 +125,9 @@ def build_plant(scenario: Scenario) -> tuple[Any, dict[str, Any]]:
     try:
         params = parameter_set(spec.parameter_set, **dict(spec.overrides))
     except (ValueError, KeyError, TypeError) as err:
-        reason = str(err).strip("'\"")
-        key = _named_key(spec.overrides, reason)
-        raise ScenarioError(scenario.source, "plant.overrides", reason, scenario.line_of(
-            "plant", "overrides", *(() if key is None else (key,)))) from None
+        key = _field_in(err, spec.overrides)
+        raise ScenarioError(scenario.source, "plant.overrides", str(err), scenario.line_of(
+            "plant", "overrides", *(() if key is None else (key,))), _value(err)) from None
     kwargs: dict[str, Any] = {"Ts": scenario.Ts}
     if spec.v_min is not None:
         kwargs["v_min"] = spec.v_min
@@ -146,9 +137,9 @@ def build_plant(scenario: Scenario) -> tuple[Any, dict[str, Any]]:
         config = PlantConfig(**kwargs)
         plant = HeliPlant(params, config, x0=list(scenario.initial_state))
     except ValueError as err:
-        key = _named_key(("v_min", "v_max"), str(err))
+        key = _field_in(err, ("v_min", "v_max"))
         raise ScenarioError(scenario.source, "plant", str(err), scenario.line_of(
-            "plant", *(() if key is None else (key,)))) from None
+            "plant", *(() if key is None else (key,))), _value(err)) from None
     description = {
         "parameter_set": spec.parameter_set,
         "params": params.as_dict(),
@@ -157,50 +148,51 @@ def build_plant(scenario: Scenario) -> tuple[Any, dict[str, Any]]:
     return plant, description
 
 
-def build_controller(spec: ControllerSpec, scenario: Scenario) -> tuple[Any, dict[str, Any]]:
-    """The controller of ``spec`` and its full configuration (``config.as_dict()``).
+def _field_in(error: Exception, keys: Mapping[str, Any] | tuple[str, ...]) -> str | None:
+    """The field a refusal names (:attr:`~heli_contract.validation.FieldError.field`) when
+    it is one of ``keys``, else ``None``."""
+    field = error.field if isinstance(error, FieldError) else None
+    return field if field is not None and field in keys else None
+
+
+def _value(error: Exception) -> object:
+    return error.value if isinstance(error, FieldError) else None
+
+
+def build_controller(spec: ControllerSpec, scenario: Scenario) -> tuple[Controller, dict[str, Any]]:
+    """The controller of ``spec`` (its type from the registry of
+    :mod:`heli_contract.controller`) and its full configuration (``config.as_dict()``).
 
     ``Ts`` defaults to the scenario's; a different ``Ts`` in ``params`` is refused.
 
     Raises:
         ScenarioError: The controller's configuration refuses a parameter (the message
-            names the controller and the parameter).
+            names the controller and the parameter; the line is the parameter's).
     """
     index = scenario.controllers.index(spec) if spec in scenario.controllers else 0
     field = f"controllers[{index}].params"
     params = dict(spec.params)
 
-    def refuse(reason: str, key: str | None = None, error: str = "") -> ScenarioError:
-        """A refusal naming the parameter (and its line) when the error names one."""
+    def refuse(reason: str, key: str | None, value: object = None) -> ScenarioError:
+        """A refusal naming the parameter (and its line) when it is one of ``params``."""
         path: tuple[str | int, ...] = ("controllers", index, "params")
-        if key is None:
-            key = _named_key(params, error)
         if key is not None:
             path = (*path, key)
         return ScenarioError(scenario.source, field + (f".{key}" if key else ""), reason,
-                             scenario.line_of(*path))
+                             scenario.line_of(*path), value)
 
     if "Ts" in params and params["Ts"] != scenario.Ts:
         raise refuse(f"{params['Ts']!r} s differs from the scenario's Ts={scenario.Ts!r} s",
-                     "Ts")
+                     "Ts", params["Ts"])
     params["Ts"] = scenario.Ts
+    if spec.type not in CONTROLLER_TYPES:  # the validator only lets the known types through
+        raise ScenarioError(scenario.source, f"controllers[{index}].type",
+                            f"unknown controller type {spec.type!r}")
     try:
-        if spec.type == "epsac":
-            from epsac_controller import EpsacConfig, EpsacController
-
-            config = EpsacConfig(**params)
-            controller = EpsacController(config)
-        elif spec.type == "lqr":
-            from lqr_controller import LqrConfig, LqrController
-
-            config = LqrConfig(**params)
-            controller = LqrController(config)
-        else:  # the validator only lets the known types through
-            raise ScenarioError(scenario.source, f"controllers[{index}].type",
-                                f"unknown controller type {spec.type!r}")
-    except (TypeError, ValueError) as err:  # TypeError: an unknown keyword argument
-        raise refuse(f"{spec.name}: {err}", error=str(err)) from None
-    return controller, plain(config.as_dict())
+        controller = make_controller(spec.type, params)
+    except (TypeError, ValueError) as err:
+        raise refuse(f"{spec.name}: {err}", _field_in(err, params), _value(err)) from None
+    return controller, plain(controller.config.as_dict())
 
 
 @dataclass
@@ -209,7 +201,7 @@ class PreparedRun:
 
     plant: Any
     plant_desc: dict[str, Any]
-    controller: Any
+    controller: Controller
     config: dict[str, Any]
 
 
@@ -245,7 +237,7 @@ def run_controller(scenario: Scenario, spec: ControllerSpec,
     requested = np.full((n, 2), np.nan)
     solve = np.full(n, np.nan)
     diagnostics: list[dict[str, Any]] = []
-    full_state = spec.type == "lqr"
+    full_state = controller.measurement == "state"
     step = controller.step
     r_rows = [tuple(row) for row in r.tolist()]
     tau_rows = [tuple(row) for row in tau.tolist()]

@@ -2,7 +2,6 @@
 
 The core (this package's modules, numpy/scipy only, no middleware):
 
-- :mod:`heli_sim.paper`: the paper's printed numbers, the single source of them;
 - :mod:`heli_sim.params`: :class:`HeliParams` and the named sets ``table_i`` and
   ``identified`` (:func:`parameter_set`);
 - :mod:`heli_sim.model`: :func:`dynamics` of eqs (13)-(14), :func:`trim`,
@@ -11,7 +10,8 @@ The core (this package's modules, numpy/scipy only, no middleware):
 - :mod:`heli_sim.plant`: :class:`HeliPlant` (saturation, end stops, quantisation, noise)
   and :class:`PlantConfig`.
 
-Model, parameters and the numbers quoted about them: ``docs/model.md``.
+The paper's printed numbers come from :mod:`heli_contract.paper`. Model, parameters and
+the numbers quoted about them: ``docs/model.md``.
 """
 
 from heli_sim.model import (

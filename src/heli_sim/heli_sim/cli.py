@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from heli_sim import paper
+from heli_contract import paper
 from heli_sim.model import dynamics, linearize, trim
 from heli_sim.params import PARAMETER_SETS, HeliParams, parameter_set
 

@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from heli_contract.validation import as_int
 from heli_sim.params import HeliParams
-from heli_sim.validation import as_int
 
 __all__ = ["StepFunction", "make_rk4_step"]
 

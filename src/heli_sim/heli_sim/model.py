@@ -18,8 +18,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from heli_contract.validation import as_float, as_vector
 from heli_sim.params import HeliParams
-from heli_sim.validation import as_float, as_vector
 
 __all__ = [
     "Eq15Coefficients",

@@ -3,7 +3,8 @@
 ROS 2 parameters cannot be ``None``, so each optional feature of :class:`PlantConfig`
 is an ``*_enabled`` flag next to its values. This module is pure (no middleware): the
 node declares these parameters and calls :func:`plant_from_parameters` to build, or
-rebuild, the plant; a refused value raises ``ValueError`` naming the parameter and
+rebuild, the plant; a refused value raises
+:class:`~heli_contract.validation.FieldError` whose ``.field`` is the parameter, and
 nothing is built.
 """
 
@@ -16,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from heli_sim import paper
+from heli_contract import paper
+from heli_contract.validation import FieldError, as_choice, as_int, as_vector
 from heli_sim.params import PARAMETER_SETS, HeliParams, parameter_set
 from heli_sim.plant import DEFAULT_SUBSTEPS, PlantConfig
-from heli_sim.validation import as_choice, as_int, as_vector
 
 __all__ = ["DEFAULT_PARAMETERS", "plant_from_parameters"]
 
@@ -45,7 +46,7 @@ DEFAULT_PARAMETERS: Mapping[str, Any] = MappingProxyType(
 
 def _flag(name: str, value: object) -> bool:
     if not isinstance(value, bool | np.bool_):
-        raise ValueError(f"{name}: expected true or false, got {value!r}")
+        raise FieldError(name, f"{name}: expected true or false, got {value!r}", value)
     return bool(value)
 
 
@@ -57,11 +58,12 @@ def plant_from_parameters(
     Missing parameters take :data:`DEFAULT_PARAMETERS`; an unknown one is refused.
 
     Raises:
-        ValueError: naming the first refused parameter and why.
+        FieldError: the first refused parameter (``.field``) and why.
     """
     unknown = sorted(set(values) - set(DEFAULT_PARAMETERS))
     if unknown:
-        raise ValueError(f"{unknown[0]}: unknown heli_sim parameter")
+        raise FieldError(unknown[0], f"{unknown[0]}: unknown heli_sim parameter",
+                         values[unknown[0]])
     v = {**DEFAULT_PARAMETERS, **values}
     name = as_choice("parameter_set", v["parameter_set"], PARAMETER_SETS)
     params = parameter_set(name)
@@ -81,5 +83,7 @@ def plant_from_parameters(
     x0 = as_vector("initial_state", v["initial_state"], 4)
     lim = config.pitch_limits
     if lim is not None and not lim[0] <= x0[0] <= lim[1]:
-        raise ValueError(f"initial_state: pitch {x0[0]} rad is outside pitch_limits {lim}")
+        raise FieldError("initial_state",
+                         f"initial_state: pitch {x0[0]} rad is outside pitch_limits {lim}",
+                         v["initial_state"])
     return name, params, config, x0

@@ -12,7 +12,7 @@ describe the same plant (``docs/model.md``, docs/paper-errata.md §2-3):
     ``θ = 0`` reproduces eq (15) exactly: ``K_ij = b_ij · J_i`` and ``B_i = a_i · J_i``
     with ``J_pitch = J_eqp + m l²`` and ``J_yaw(θ=0) = J_eqy + m l²``.
 
-Every value is derived at call time from :mod:`heli_sim.paper`; nothing derived is
+Every value is derived at call time from :mod:`heli_contract.paper`; nothing derived is
 stored.
 """
 
@@ -24,8 +24,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 
-from heli_sim import paper
-from heli_sim.validation import as_float
+from heli_contract import paper
+from heli_contract.validation import FieldError, as_float, refuse_unknown_fields
 
 __all__ = ["PARAMETER_SETS", "HeliParams", "identified_from_eq15", "parameter_set"]
 
@@ -50,6 +50,7 @@ _UNITS: Mapping[str, str] = MappingProxyType(
 )
 
 
+@refuse_unknown_fields("HeliParams")
 @dataclass(frozen=True)
 class HeliParams:
     """Parameters of eqs (13)-(14), SI units (see :data:`UNITS`).
@@ -68,7 +69,8 @@ class HeliParams:
         g: Gravitational acceleration, m/s².
 
     Every field must be finite; inertias, mass, length and ``g`` must be positive and
-    the damping non-negative. A refused value raises ``ValueError`` naming the field.
+    the damping non-negative. A refused value raises
+    :class:`~heli_contract.validation.FieldError` naming the field.
     """
 
     J_eqp: float
@@ -111,10 +113,13 @@ class HeliParams:
         names = cls.field_names()
         unknown = sorted(set(values) - set(names))
         if unknown:
-            raise ValueError(f"{unknown[0]}: unknown parameter (known: {', '.join(names)})")
+            raise FieldError(
+                unknown[0], f"{unknown[0]}: unknown parameter (known: {', '.join(names)})",
+                values[unknown[0]],
+            )
         missing = [n for n in names if n not in values]
         if missing:
-            raise ValueError(f"{missing[0]}: missing parameter")
+            raise FieldError(missing[0], f"{missing[0]}: missing parameter")
         return cls(**{n: values[n] for n in names})
 
     def replace(self, **fields: float) -> HeliParams:
@@ -122,7 +127,8 @@ class HeliParams:
         names = self.field_names()
         for name in fields:
             if name not in names:
-                raise ValueError(f"{name}: unknown parameter (known: {', '.join(names)})")
+                raise FieldError(name, f"{name}: unknown parameter (known: {', '.join(names)})",
+                                 fields[name])
         return dataclasses.replace(self, **fields)
 
     def as_dict(self) -> dict[str, float]:
@@ -140,7 +146,7 @@ class HeliParams:
 
 
 def _table_i() -> HeliParams:
-    """Table I as printed (units fixed, see :data:`heli_sim.paper.TABLE_I`)."""
+    """Table I as printed (units fixed, see :data:`heli_contract.paper.TABLE_I`)."""
     return HeliParams.from_mapping(paper.TABLE_I)
 
 
@@ -187,13 +193,15 @@ def parameter_set(name: str, **overrides: float) -> HeliParams:
     :func:`identified_from_eq15` for that).
 
     Raises:
-        ValueError: unknown set name, unknown field, or an invalid value (the message
-            names the field).
+        FieldError: unknown set name (``.field`` is ``"parameter_set"``), unknown
+            field, or an invalid value (``.field`` names the field).
     """
     try:
         builder = _BUILDERS[name]
     except (KeyError, TypeError):
-        raise ValueError(
-            f"parameter_set: unknown set {name!r} (known: {', '.join(PARAMETER_SETS)})"
+        raise FieldError(
+            "parameter_set",
+            f"parameter_set: unknown set {name!r} (known: {', '.join(PARAMETER_SETS)})",
+            name,
         ) from None
     return builder().replace(**overrides)

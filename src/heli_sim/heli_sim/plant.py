@@ -14,10 +14,17 @@ from dataclasses import dataclass, fields
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from heli_sim import paper
+from heli_contract import paper
+from heli_contract.validation import (
+    FieldError,
+    as_float,
+    as_int,
+    as_pair,
+    as_vector,
+    refuse_unknown_fields,
+)
 from heli_sim.integrator import make_rk4_step
 from heli_sim.params import HeliParams
-from heli_sim.validation import as_float, as_int, as_pair, as_vector
 
 __all__ = ["DEFAULT_SUBSTEPS", "HeliPlant", "PlantConfig"]
 
@@ -29,6 +36,7 @@ FloatArray = NDArray[np.float64]
 DEFAULT_SUBSTEPS = 2
 
 
+@refuse_unknown_fields("PlantConfig")
 @dataclass(frozen=True)
 class PlantConfig:
     """Sampling, actuator and sensor configuration of :class:`HeliPlant`.
@@ -62,30 +70,37 @@ class PlantConfig:
         v_max = as_pair("v_max", self.v_max)
         for i, axis in enumerate(("V_mp", "V_my")):
             if v_max[i] < v_min[i]:
-                raise ValueError(
-                    f"v_max: {axis} upper limit {v_max[i]} V is below v_min {v_min[i]} V"
+                raise FieldError(
+                    "v_max", f"v_max: {axis} upper limit {v_max[i]} V is below v_min {v_min[i]} V",
+                    self.v_max,
                 )
         pitch_limits = None
         if self.pitch_limits is not None:
             pitch_limits = as_pair("pitch_limits", self.pitch_limits)
             if not pitch_limits[0] < pitch_limits[1]:
-                raise ValueError(
-                    f"pitch_limits: lower stop must be below upper stop, got {pitch_limits}"
+                raise FieldError(
+                    "pitch_limits",
+                    f"pitch_limits: lower stop must be below upper stop, got {pitch_limits}",
+                    self.pitch_limits,
                 )
         resolution = None
         if self.encoder_resolution is not None:
             resolution = as_pair("encoder_resolution", self.encoder_resolution)
             if not min(resolution) > 0.0:
-                raise ValueError(f"encoder_resolution: must be > 0 rad/count, got {resolution}")
+                raise FieldError("encoder_resolution",
+                                 f"encoder_resolution: must be > 0 rad/count, got {resolution}",
+                                 self.encoder_resolution)
         noise = None
         if self.noise_std is not None:
             noise = as_pair("noise_std", self.noise_std)
             if not min(noise) >= 0.0:
-                raise ValueError(f"noise_std: must be >= 0 rad, got {noise}")
+                raise FieldError("noise_std", f"noise_std: must be >= 0 rad, got {noise}",
+                                 self.noise_std)
         seed = self.seed
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)
                                  or seed < 0):
-            raise ValueError(f"seed: expected a non-negative integer or None, got {seed!r}")
+            raise FieldError("seed",
+                             f"seed: expected a non-negative integer or None, got {seed!r}", seed)
         substeps = as_int("substeps", self.substeps, minimum=1, strict=True)
         for name, value in (
             ("Ts", ts),
@@ -104,7 +119,8 @@ class PlantConfig:
         names = {f.name for f in fields(self)}
         for name in changes:
             if name not in names:
-                raise ValueError(f"{name}: unknown plant configuration field")
+                raise FieldError(name, f"{name}: unknown plant configuration field",
+                                 changes[name])
         values = {f.name: getattr(self, f.name) for f in fields(self)}
         values.update(changes)
         return PlantConfig(**values)  # type: ignore[arg-type]
@@ -190,7 +206,8 @@ class HeliPlant:
             arr = as_vector("x0", x0, 4)
             lim = self._config.pitch_limits
             if lim is not None and not lim[0] <= arr[0] <= lim[1]:
-                raise ValueError(f"x0: pitch {arr[0]} rad is outside pitch_limits {lim}")
+                raise FieldError("x0", f"x0: pitch {arr[0]} rad is outside pitch_limits {lim}",
+                                 x0)
             x = (float(arr[0]), float(arr[1]), float(arr[2]), float(arr[3]))
         self._x = x
         self._k = 0

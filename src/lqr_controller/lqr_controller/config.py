@@ -17,8 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from heli_sim import paper
-from heli_sim.validation import (
+from heli_contract import paper
+from heli_contract.validation import (
+    FieldError,
     as_choice,
     as_float,
     as_float_tuple,
@@ -27,6 +28,7 @@ from heli_sim.validation import (
     broadcast,
     is_sequence,
     plain,
+    refuse_unknown_fields,
 )
 
 __all__ = ["DESIGNS", "LqrConfig"]
@@ -49,6 +51,7 @@ def _eq15_state_space() -> tuple[tuple, tuple, tuple]:
 _A, _B, _C = _eq15_state_space()
 
 
+@refuse_unknown_fields("LqrConfig")
 @dataclass(frozen=True)
 class LqrConfig:
     """Tuning and model of :class:`~lqr_controller.LqrController` (paper defaults).
@@ -97,19 +100,24 @@ class LqrConfig:
         A = as_nested_float("a_matrix", self.a_matrix, 2)
         n_x = len(A)
         if any(len(row) != n_x for row in A):
-            raise ValueError(
-                f"a_matrix: must be square, got {n_x} rows of lengths {[len(row) for row in A]}"
+            raise FieldError(
+                "a_matrix",
+                f"a_matrix: must be square, got {n_x} rows of lengths {[len(row) for row in A]}",
+                self.a_matrix,
             )
         B = as_nested_float("b_matrix", self.b_matrix, 2)
         if len(B) != n_x:
-            raise ValueError(f"b_matrix: expected {n_x} rows (one per state), got {len(B)}")
+            raise FieldError("b_matrix",
+                             f"b_matrix: expected {n_x} rows (one per state), got {len(B)}",
+                             self.b_matrix)
         n_u = len(B[0])
         if any(len(row) != n_u for row in B):
-            raise ValueError("b_matrix: rows must have equal lengths")
+            raise FieldError("b_matrix", "b_matrix: rows must have equal lengths", self.b_matrix)
         C = as_nested_float("c_matrix", self.c_matrix, 2)
         n_y = len(C)
         if any(len(row) != n_x for row in C):
-            raise ValueError(f"c_matrix: rows must have {n_x} entries (one per state)")
+            raise FieldError("c_matrix", f"c_matrix: rows must have {n_x} entries (one per state)",
+                             self.c_matrix)
         v["a_matrix"], v["b_matrix"], v["c_matrix"] = A, B, C
         v["q_diag"] = as_float_tuple("q_diag", self.q_diag, n_x + n_y, nonneg=True)
         v["r_diag"] = as_float_tuple("r_diag", broadcast(self.r_diag, n_u), n_u, positive=True)
@@ -118,9 +126,12 @@ class LqrConfig:
         v["u_max"] = as_float_tuple("u_max", broadcast(self.u_max, n_u), n_u)
         for j, (lo, hi) in enumerate(zip(v["u_min"], v["u_max"], strict=True)):
             if lo >= hi:
-                raise ValueError(f"u_min[{j}]: must be < u_max[{j}] = {hi}, got {lo}")
+                raise FieldError("u_min", f"u_min[{j}]: must be < u_max[{j}] = {hi}, got {lo}",
+                                 lo)
         if not isinstance(self.anti_windup, bool | np.bool_):
-            raise ValueError(f"anti_windup: expected a bool, got {self.anti_windup!r}")
+            raise FieldError("anti_windup",
+                             f"anti_windup: expected a bool, got {self.anti_windup!r}",
+                             self.anti_windup)
         v["anti_windup"] = bool(self.anti_windup)
         v["input_names"] = as_names("input_names", self.input_names, n_u)
         v["output_names"] = as_names("output_names", self.output_names, n_y)
@@ -153,10 +164,11 @@ class LqrConfig:
         return tuple(f.name for f in fields(cls))
 
     def replace(self, **changes: object) -> LqrConfig:
-        """A validated copy with ``changes`` applied (``ValueError`` naming the field)."""
+        """A validated copy with ``changes`` applied (``FieldError`` naming the field)."""
         unknown = sorted(set(changes) - set(self.field_names()))
         if unknown:
-            raise ValueError(f"{unknown[0]}: not an LqrConfig field")
+            raise FieldError(unknown[0], f"{unknown[0]}: not an LqrConfig field",
+                             changes[unknown[0]])
         values = {name: getattr(self, name) for name in self.field_names()}
         values.update(changes)
         return LqrConfig(**values)
@@ -181,26 +193,33 @@ class LqrConfig:
         """
         unknown = sorted(set(params) - set(cls.field_names()))
         if unknown:
-            raise ValueError(f"{unknown[0]}: not an LqrConfig parameter")
+            raise FieldError(unknown[0], f"{unknown[0]}: not an LqrConfig parameter",
+                             params[unknown[0]])
         values = dict(params)
         flats = {}
         for name in _MATRICES:
             if name in values:
                 if not is_sequence(values[name]):
-                    raise ValueError(
-                        f"{name}: expected a row-major flat list of numbers, got {values[name]!r}"
+                    raise FieldError(
+                        name,
+                        f"{name}: expected a row-major flat list of numbers, got {values[name]!r}",
+                        values[name],
                     )
                 flats[name] = list(values[name])
         flat_a = flats.get("a_matrix", [x for row in _A for x in row])
         n_x = math.isqrt(len(flat_a))
         if n_x * n_x != len(flat_a) or n_x == 0:
-            raise ValueError(f"a_matrix: expected n_x² values (row-major), got {len(flat_a)}")
+            raise FieldError("a_matrix",
+                             f"a_matrix: expected n_x² values (row-major), got {len(flat_a)}",
+                             flat_a)
         for name, flat in flats.items():
             if not flat or len(flat) % n_x:
-                raise ValueError(
+                raise FieldError(
+                    name,
                     f"{name}: {len(flat)} values do not fill rows of {n_x}"
                     if name == "c_matrix"
-                    else f"{name}: {len(flat)} values do not make {n_x} rows"
+                    else f"{name}: {len(flat)} values do not make {n_x} rows",
+                    flat,
                 )
             width = n_x if name == "c_matrix" else len(flat) // n_x
             values[name] = [flat[k : k + width] for k in range(0, len(flat), width)]

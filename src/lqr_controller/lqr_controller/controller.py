@@ -14,18 +14,20 @@ integrators are frozen in samples where an input saturates. The gain comes from
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from heli_sim.validation import as_vector
+from heli_contract.controller import Measurement
+from heli_contract.validation import FieldError, as_vector
 from lqr_controller.config import LqrConfig
 from lqr_controller.design import closed_loop_spectral_radius, continuous_gain, discrete_gain
 
-__all__ = ["LqrController", "LqrDiagnostics"]
+__all__ = ["LqrController", "LqrDiagnostics", "controller_from_fields"]
 
 FloatArray = NDArray[np.float64]
 
@@ -109,12 +111,14 @@ class _Design:
             else:
                 K = discrete_gain(A, B, C, Q, R, cfg.Ts)
         except (np.linalg.LinAlgError, ValueError) as exc:
-            raise ValueError(
+            raise FieldError(
+                "q_diag",
                 f"q_diag: the {cfg.design} Riccati equation has no stabilising solution for "
                 f"this model and weights ({exc})"
             ) from None
         if not np.all(np.isfinite(K)):
-            raise ValueError(f"q_diag: the {cfg.design} design gave a non-finite gain")
+            raise FieldError("q_diag", f"q_diag: the {cfg.design} design gave a non-finite gain",
+                             cfg.q_diag)
         self.cfg = cfg
         self.A, self.B, self.C = A, B, C
         self.K = K
@@ -135,6 +139,9 @@ class LqrController:
         config: Tuning and model; default :class:`LqrConfig` (the paper's weights,
             discrete design).
 
+    It implements :class:`heli_contract.controller.Controller` and measures the state
+    ``[θ, ψ, θ̇, ψ̇]``.
+
     Example:
         >>> from lqr_controller import LqrController
         >>> ctrl = LqrController()
@@ -143,10 +150,14 @@ class LqrController:
         (2, 6)
     """
 
+    #: What :meth:`step` takes as ``x``: the state.
+    measurement: ClassVar[Measurement] = "state"
+
     def __init__(self, config: LqrConfig | None = None) -> None:
         cfg = LqrConfig() if config is None else config
         if not isinstance(cfg, LqrConfig):
-            raise ValueError(f"config: expected an LqrConfig, got {type(cfg).__name__}")
+            raise FieldError("config", f"config: expected an LqrConfig, got {type(cfg).__name__}",
+                             cfg)
         self._design = _Design(cfg)
         self.reset()
 
@@ -197,7 +208,8 @@ class LqrController:
         """Change fields at run time; the integrators are kept (bumpless in ``z``), or
         zeroed if the number of tracked outputs changes.
 
-        A refused change raises ``ValueError`` naming the field; nothing changes.
+        A refused change raises :class:`~heli_contract.validation.FieldError` naming the
+        field (``.field``); nothing changes.
         """
         new_cfg = self._design.cfg.replace(**fields)
         design = _Design(new_cfg)
@@ -236,3 +248,10 @@ class LqrController:
             output_names=d.cfg.output_names,
         )
         return applied
+
+
+def controller_from_fields(fields: Mapping[str, Any]) -> LqrController:
+    """The controller configured with ``fields`` (:class:`LqrConfig` keyword arguments;
+    absent fields keep the paper's defaults): the factory of the ``"lqr"`` controller type
+    (:data:`heli_contract.controller.CONTROLLER_FACTORIES`)."""
+    return LqrController(LqrConfig(**fields))

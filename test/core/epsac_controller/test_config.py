@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from epsac_controller import EpsacConfig, EpsacController
-from heli_sim import paper
+from heli_contract import paper
 
 
 def test_defaults_are_the_paper_tuning():

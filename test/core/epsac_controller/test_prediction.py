@@ -15,7 +15,7 @@ from epsac_controller.noise import (
     padded,
 )
 from epsac_controller.prediction import dynamic_matrix, prediction_matrix
-from heli_sim import paper
+from heli_contract import paper
 
 
 def analytic_step(b: float, a: float, t: np.ndarray) -> np.ndarray:

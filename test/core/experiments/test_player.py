@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from experiments.player import ScenarioPlayer, load_node_parameters, scenario_from_parameters
-from experiments.scenario import ScenarioError, load_scenario, scenario_signals
+from experiments.scenario import ScenarioError, scenario_signals
+from experiments.scenario_file import load_scenario
 
 CONFIG = Path(__file__).resolve().parents[3] / "src" / "experiments" / "config"
 

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from experiments.runner import build_controller, build_plant, run_controller, run_name
-from experiments.scenario import ControllerSpec, ScenarioError, load_scenario, scenario_from_mapping
+from experiments.scenario import ControllerSpec, ScenarioError
+from experiments.scenario_file import load_scenario, scenario_from_mapping
 
 
 @pytest.fixture(scope="module")

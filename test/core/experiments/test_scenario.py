@@ -5,13 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from experiments.scenario import (
-    ScenarioError,
-    load_scenario,
-    parse_scenario,
-    scenario_from_mapping,
-    scenario_signals,
-)
+from experiments.scenario import ScenarioError, scenario_signals
+from experiments.scenario_file import load_scenario, parse_scenario, scenario_from_mapping
 
 
 @pytest.mark.parametrize("name", ["exp1_lqr_vs_clipping", "exp2_constrained", "smoke"])

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import yaml
 
-from heli_sim import PARAMETER_SETS, paper, parameter_set, trim
+from heli_contract import paper
+from heli_sim import PARAMETER_SETS, parameter_set, trim
 from heli_sim.cli import main
 from heli_sim.node_parameters import DEFAULT_PARAMETERS, plant_from_parameters
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from heli_contract import paper
 from heli_sim import (
     HeliParams,
     HeliPlant,
@@ -12,7 +13,6 @@ from heli_sim import (
     dynamics,
     jacobians,
     linearize,
-    paper,
     parameter_set,
     trim,
 )

@@ -7,7 +7,8 @@ import math
 
 import pytest
 
-from heli_sim import PARAMETER_SETS, HeliParams, paper, parameter_set
+from heli_contract import paper
+from heli_sim import PARAMETER_SETS, HeliParams, parameter_set
 from heli_sim.params import identified_from_eq15
 
 FIELDS = HeliParams.field_names()

@@ -8,7 +8,8 @@ import re
 import numpy as np
 import pytest
 
-from heli_sim import HeliPlant, PlantConfig, paper, parameter_set, trim
+from heli_contract import paper
+from heli_sim import HeliPlant, PlantConfig, parameter_set, trim
 
 P = parameter_set("identified")
 

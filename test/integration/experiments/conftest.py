@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from experiments.reproduce import resolve_scenario, run_pipeline
+from experiments.reproduce import run_pipeline
+from experiments.scenario_file import resolve_scenario
 
 REPO = Path(__file__).resolve().parents[3]
 

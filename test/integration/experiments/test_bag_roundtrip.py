@@ -11,8 +11,8 @@ import pytest
 
 from experiments.bag import BagError, read_run_bag, typestore, write_run_bag
 from experiments.cdr import encode_diagnostic_array
-from experiments.contract import TOPIC_TYPES
 from experiments.rundata import RunData
+from heli_contract.topics import BAG_TOPIC_TYPES as TOPIC_TYPES
 
 FIELDS = ("stamps_ns", "position", "velocity", "setpoint", "disturbance", "command_stamps_ns",
           "command", "requested", "solve_time_s")
@@ -62,8 +62,8 @@ def test_bulk_reader_equals_rosbags_deserialiser(smoke_out):
 
 
 def test_bag_holds_what_the_runner_computed(smoke_out):
-    from experiments.reproduce import resolve_scenario
     from experiments.runner import run_controller
+    from experiments.scenario_file import resolve_scenario
 
     sc = resolve_scenario("smoke")
     result = run_controller(sc, sc.controller("selfish-constrained"))
@@ -107,8 +107,8 @@ def test_mcap_ros2_support_decodes_the_bag(smoke_out):
 
 def test_fast_and_rosbags_serialisers_write_identical_bags(smoke_out, tmp_path):
     data = read_run_bag(_bag(smoke_out))
-    from experiments.reproduce import resolve_scenario
     from experiments.runner import run_controller
+    from experiments.scenario_file import resolve_scenario
 
     sc = resolve_scenario("smoke")
     diagnostics = run_controller(sc, sc.controller("solidary-clipping")).diagnostics
@@ -303,7 +303,7 @@ def test_bag_setpoints_are_the_players_messages(smoke_out):
     from rosbags.rosbag2 import Reader
 
     from experiments.player import ScenarioPlayer
-    from experiments.reproduce import resolve_scenario
+    from experiments.scenario_file import resolve_scenario
 
     player = ScenarioPlayer(resolve_scenario("smoke"))
     expected = {"/setpoint": [], "/disturbance": []}

@@ -150,7 +150,7 @@ def test_controller_selection(tmp_path, capsys):
 
 
 def test_a_refused_controller_parameter_stops_everything_before_running(tmp_path, capsys):
-    from experiments.reproduce import shipped_scenarios
+    from experiments.scenario_file import shipped_scenarios
 
     text = shipped_scenarios()["smoke"].read_text()
     text = text.replace("params: {strategy: selfish, constraints: constrained}",

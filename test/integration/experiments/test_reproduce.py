@@ -7,7 +7,7 @@ import re
 
 import pytest
 
-from heli_sim import paper
+from heli_contract import paper
 
 RUNS = ["exp1_lqr_vs_clipping__lqr", "exp1_lqr_vs_clipping__solidary-clipping",
         "exp2_constrained__solidary-clipping", "exp2_constrained__selfish-constrained",

@@ -19,6 +19,8 @@ import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 PACKAGES = sorted(p.parent.name for p in (REPO_ROOT / "src").glob("*/package.xml"))
+#: Packages without nodes (no parameter files).
+LIBRARIES = {"heli_contract"}
 
 
 COLCON = Path(sys.executable).with_name("colcon")
@@ -75,7 +77,8 @@ def test_every_package_is_installed_with_its_index_marker(install_space: Path) -
         prefix = install_space / name
         assert (prefix / "share/ament_index/resource_index/packages" / name).is_file()
         assert (prefix / "share" / name / "package.xml").is_file()
-        assert list((prefix / "share" / name / "config").glob("*.yaml")), name
+        if name not in LIBRARIES:  # node packages install their parameter files
+            assert list((prefix / "share" / name / "config").glob("*.yaml")), name
 
 
 def test_installed_entry_point_runs_like_ros2_run(install_space: Path) -> None:

@@ -15,7 +15,11 @@ from catkin_pkg.package import parse_package
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 PACKAGES = sorted(p.parent.name for p in (REPO_ROOT / "src").glob("*/package.xml"))
-EXPECTED = {"epsac_controller", "experiments", "heli_sim", "lqr_controller", "node_runtime"}
+EXPECTED = {"epsac_controller", "experiments", "heli_contract", "heli_sim", "lqr_controller",
+            "node_runtime"}
+#: Packages without nodes: no middleware dependency and no parameter files.
+LIBRARIES = {"heli_contract"}
+NODE_PACKAGES = sorted(set(PACKAGES) - LIBRARIES)
 
 
 def test_workspace_has_the_expected_packages() -> None:
@@ -40,7 +44,10 @@ def test_package_xml_is_format_3_ament_python(name: str) -> None:
     assert pkg.name == name
     assert pkg.get_build_type() == "ament_python"
     exec_deps = {d.name for d in pkg.exec_depends}
-    assert "rclpy" in exec_deps
+    if name in LIBRARIES:
+        assert not exec_deps & {"rclpy", "node_runtime"}, exec_deps
+    else:
+        assert "rclpy" in exec_deps
     assert pkg.licenses and pkg.maintainers
 
 
@@ -65,7 +72,7 @@ def test_setup_cfg_installs_scripts_where_ros2_run_looks(name: str) -> None:
     assert cfg["install"]["install_scripts"] == f"$base/lib/{name}"
 
 
-@pytest.mark.parametrize("name", PACKAGES)
+@pytest.mark.parametrize("name", NODE_PACKAGES)
 def test_config_files_are_ros2_parameter_files(name: str) -> None:
     files = sorted((REPO_ROOT / "src" / name / "config").glob("*.yaml"))
     assert files, f"{name}/config has no parameter YAML"
@@ -76,3 +83,12 @@ def test_config_files_are_ros2_parameter_files(name: str) -> None:
             assert isinstance(body, dict) and "ros__parameters" in body, (
                 f"{f}: '{node_key}' must hold a ros__parameters mapping"
             )
+
+
+@pytest.mark.parametrize("name", sorted(LIBRARIES))
+def test_library_packages_have_no_nodes_and_no_parameters(name: str) -> None:
+    root = REPO_ROOT / "src" / name
+    assert not (root / "config").exists()
+    kw = _setup_call_keywords(root / "setup.py")
+    scripts = ast.literal_eval(kw["entry_points"]).get("console_scripts", [])
+    assert scripts == []

@@ -1,4 +1,4 @@
-"""The shared validation helpers (heli_sim.validation), used by the plant and both
+"""The shared validation helpers (heli_contract.validation), used by the plant and both
 controllers: numbers are refused unless they are real numbers, with the field's name."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from heli_sim.validation import as_array, as_vector
+from heli_contract.validation import as_array, as_vector
 
 
 @pytest.mark.parametrize("value", [

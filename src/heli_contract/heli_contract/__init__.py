@@ -1,0 +1,14 @@
+"""What every package of the workspace shares, with no middleware and no model code.
+
+- :mod:`heli_contract.paper`: the paper's printed constants, the single source of them;
+- :mod:`heli_contract.validation`: the shared value checks and :class:`FieldError`;
+- :mod:`heli_contract.topics`: the graph contract: topic names, message types, units of
+  each field, QoS of each topic, joint names;
+- :mod:`heli_contract.diagnostics`: a controller's diagnostics as ``DiagnosticStatus``
+  field values, and back;
+- :mod:`heli_contract.controller`: the controller interface (:class:`Controller`) and
+  the registry of controller types.
+
+Importing this package imports nothing; each module imports the standard library and,
+for :mod:`~heli_contract.validation` and :mod:`~heli_contract.controller`, numpy.
+"""
