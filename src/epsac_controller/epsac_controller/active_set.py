@@ -35,11 +35,12 @@ two matrix-vector products: the solution, and every feasibility and sign test at
 from __future__ import annotations
 
 import itertools
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Candidate", "KktActiveSet"]
+__all__ = ["ActiveSet", "Candidate", "KktActiveSet"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -50,7 +51,7 @@ CERTIFICATE_TOL = 1e-9
 WELL_CONDITIONED = 1e6
 
 
-class _Set:
+class ActiveSet:
     """One active set: its KKT matrix, and once it has been certified the products that
     make later certificates cheap (:meth:`KktActiveSet.prepare`)."""
 
@@ -80,36 +81,37 @@ class Candidate:
         certified: Feasible, multipliers of the right signs, stationary (see the module
             docstring): :attr:`x` is exact up to rounding.
         x: The point.
+        active_set: The active set it solves (to certify it again with other vectors).
     """
 
-    __slots__ = ("_b", "_lower", "_owner", "_set", "_sol", "_upper", "certified", "x")
+    __slots__ = ("_b", "_lower", "_owner", "_sol", "_upper", "active_set", "certified", "x")
 
     def __init__(
         self,
         owner: KktActiveSet,
-        entry: _Set,
+        entry: ActiveSet,
         sol: FloatArray,
         bounds: tuple[FloatArray, FloatArray, FloatArray],
         certified: bool,
     ) -> None:
-        self._owner, self._set, self._sol = owner, entry, sol
+        self._owner, self.active_set, self._sol = owner, entry, sol
         self._b, self._lower, self._upper = bounds
         self.certified = certified
         self.x = sol[: owner.n]
 
     @property
     def at_lower(self) -> BoolArray:
-        return self._set.at_lower
+        return self.active_set.at_lower
 
     @property
     def at_upper(self) -> BoolArray:
-        return self._set.at_upper
+        return self.active_set.at_upper
 
     @property
     def mu(self) -> FloatArray:
         """Multipliers of every row (zero off the active set)."""
         mu = np.zeros(self._owner.m)
-        mu[self._set.act] = self._sol[self._owner.n :]
+        mu[self.active_set.act] = self._sol[self._owner.n :]
         return mu
 
     @property
@@ -122,7 +124,7 @@ class Candidate:
         """``max(‖S (M x + B_ownᵀ μ − b)‖∞, bound violation)``, ``S`` the metric (units
         of ``x``); ``inf`` when the system is singular for this active set."""
         own = self._owner
-        if self._set.kkt is None:
+        if self.active_set.kkt is None:
             return float("inf")
         stationarity = own.M @ self.x + own.B_own.T @ self.mu - self._b
         Bx = self.Bx
@@ -157,7 +159,7 @@ class KktActiveSet:
         self.metric = np.asarray(metric, dtype=float)
         self.n = self.M.shape[0]
         self.m = self.B.shape[0]
-        self._cache: dict[bytes, _Set] = {}
+        self._cache: dict[bytes, ActiveSet] = {}
         self._half = self.n + 2 * self.m
         self._work = np.ones(2 * self._half + 1)
         self._cache_size = int(cache_size)
@@ -169,7 +171,8 @@ class KktActiveSet:
         self._row_norm_inf = np.where(biggest > 0.0, biggest, 1.0)
 
     # ------------------------------------------------------------------ per active set
-    def _entry(self, at_lower: BoolArray, at_upper: BoolArray) -> _Set:
+    def entry(self, at_lower: BoolArray, at_upper: BoolArray) -> ActiveSet:
+        """The active set with these rows at their lower / upper bounds (built once, cached)."""
         key = at_lower.tobytes() + at_upper.tobytes()
         entry = self._cache.get(key)
         if entry is None:
@@ -179,8 +182,8 @@ class KktActiveSet:
             self._cache[key] = entry
         return entry
 
-    def _build(self, at_lower: BoolArray, at_upper: BoolArray) -> _Set:
-        entry = _Set(at_lower, at_upper)
+    def _build(self, at_lower: BoolArray, at_upper: BoolArray) -> ActiveSet:
+        entry = ActiveSet(at_lower, at_upper)
         n, m, act = self.n, self.m, entry.act
         k = act.size
         if k > n:  # more active rows than variables: singular
@@ -196,7 +199,7 @@ class KktActiveSet:
         entry.sign = np.where(at_upper[act], 1.0, -1.0)
         return entry
 
-    def prepare(self, entry: _Set) -> None:
+    def prepare(self, entry: ActiveSet) -> None:
         """Precompute the fast certificate of a set (after it has been certified once).
 
         ``solve`` maps ``v = [b; l; u]`` to ``[x; μ_A]``; ``tests`` maps ``[v; |v|; 1]``
@@ -241,6 +244,7 @@ class KktActiveSet:
         tests[rows, n + rows] -= 1.0
         tests[m : 2 * m, :w] = -bx  # u − B x ≥ 0
         tests[m + rows, n + m + rows] += 1.0
+        assert entry.sign is not None  # set with kkt by _build
         tests[2 * m :, :w] = entry.sign[:, None] * solve[n:]  # μ signs
         tests[:m, w : 2 * w] = CERTIFICATE_TOL * terms
         tests[rows, w + n + rows] += CERTIFICATE_TOL
@@ -277,15 +281,15 @@ class KktActiveSet:
                     if len(sets) > limit:
                         return 0
         for at_lower, at_upper in sets:
-            self.prepare(self._entry(at_lower, at_upper))
+            self.prepare(self.entry(at_lower, at_upper))
         return len(sets)
 
     # ------------------------------------------------------------------ certificate
     def certify_set(
-        self, entry: _Set, b: FloatArray, lower: FloatArray, upper: FloatArray
+        self, entry: ActiveSet, b: FloatArray, lower: FloatArray, upper: FloatArray
     ) -> Candidate:
         """Solve the conditions with the rows of ``entry`` (a set looked up by
-        :meth:`_entry`, or ``Candidate._set``) held at their bounds; certify."""
+        :meth:`entry`, or :attr:`Candidate.active_set`) held at their bounds; certify."""
         data = (b, lower, upper)
         if entry.kkt is None:
             return Candidate(self, entry, np.zeros(self.n + entry.act.size), data, False)
@@ -304,20 +308,20 @@ class KktActiveSet:
         return Candidate(self, entry, out[:k], data, bool(out[k:].min() >= 0.0))
 
     def _solve_checked(
-        self, entry: _Set, v: FloatArray, b: FloatArray
+        self, entry: ActiveSet, v: FloatArray, b: FloatArray
     ) -> tuple[bool, FloatArray]:
         """LU solve (refined once when not stationary), every test explicit: for sets
         not yet prepared, and ill-conditioned ones."""
         n, m = self.n, self.m
-        kkt, top, abs_top = entry.kkt, entry.kkt_top, entry.abs_top
-        assert kkt is not None and top is not None and abs_top is not None
+        kkt, top, abs_top, sign = entry.kkt, entry.kkt_top, entry.abs_top, entry.sign
+        assert kkt is not None and top is not None and abs_top is not None and sign is not None
         rhs = v[entry.rhs_index]
         try:
-            sol = np.linalg.solve(kkt, rhs)
+            sol = cast(FloatArray, np.linalg.solve(kkt, rhs))
             r = top @ sol - b
             tol = CERTIFICATE_TOL * (abs_top @ np.abs(sol) + np.abs(b))
             if not (np.abs(r) <= tol).all():
-                sol = sol + np.linalg.solve(kkt, rhs - kkt @ sol)
+                sol = sol + cast(FloatArray, np.linalg.solve(kkt, rhs - kkt @ sol))
                 r = top @ sol - b
                 tol = CERTIFICATE_TOL * (abs_top @ np.abs(sol) + np.abs(b))
                 if not (np.abs(r) <= tol).all():
@@ -325,7 +329,7 @@ class KktActiveSet:
         except np.linalg.LinAlgError:
             return False, np.zeros(n + entry.act.size)
         Bx = self.B @ sol[:n]
-        mu = entry.sign * sol[n:]
+        mu = sign * sol[n:]
         feasible = np.concatenate([Bx - v[n : n + m], v[n + m :] - Bx])
         tol_rows = CERTIFICATE_TOL * (1.0 + np.concatenate([np.abs(Bx), np.abs(Bx)]))
         ok = bool((feasible >= -tol_rows).all() and (mu >= 0.0).all())
@@ -353,7 +357,7 @@ class KktActiveSet:
                 break
             seen.add(key)
             tries += 1
-            entry = self._entry(at_lower, at_upper)
+            entry = self.entry(at_lower, at_upper)
             cand = self.certify_set(entry, b, lower, upper)
             if cand.certified:
                 return cand, tries

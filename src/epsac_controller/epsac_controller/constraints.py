@@ -62,7 +62,7 @@ class ConstraintRows:
         G: FloatArray,
         rows: Sequence[slice],
         cols: Sequence[slice],
-        slew: Sequence[float],
+        slew: Sequence[float] | FloatArray,
         y_min: Sequence[float],
         y_max: Sequence[float],
         weight: Sequence[float],
@@ -91,7 +91,8 @@ class ConstraintRows:
                 channel += [j] * (nu - 1)
                 slew_lo += [-min(slew[j], INFTY)] * (nu - 1)
                 slew_hi += [min(slew[j], INFTY)] * (nu - 1)
-        out_row, out_upper = [], []
+        out_row: list[int] = []
+        out_upper: list[bool] = []
         for k, i in enumerate(self.slack_output):
             for side, limit in ((1.0, y_max[i]), (-1.0, y_min[i])):
                 if not math.isfinite(limit):

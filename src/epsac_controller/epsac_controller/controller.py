@@ -265,6 +265,29 @@ class _Record:
         "y_base",
     )
 
+    U: FloatArray | None  # the moves (computed from ``error`` when read, for clipping)
+    active: int  # active rows, or one of the _COUNT_* sentinels
+    applied: FloatArray
+    bounds: tuple[FloatArray, FloatArray]
+    certified: bool
+    error: FloatArray
+    fallback: str
+    fallbacks: int
+    iterations: int
+    noise: FloatArray
+    plan: _Plan
+    qp_solves: int
+    requested: FloatArray
+    residual: float | NashResult
+    solve_time: float
+    status: str
+    step: int
+    step_time: float
+    sweeps: int
+    violation: float
+    x_full: FloatArray
+    y_base: FloatArray
+
 
 class EpsacController:
     """MIMO EPSAC predictive controller (paper Section II).
@@ -287,6 +310,14 @@ class EpsacController:
 
     #: What :meth:`step` takes as ``y``: the measured outputs.
     measurement: ClassVar[Measurement] = "outputs"
+
+    _plan: _Plan
+    _z: FloatArray  # z = [s, history, u_last, y, 1] of the module docstring
+    _first: bool
+    _fallbacks: int
+    _steps: int
+    _record: _Record | None
+    _diag: EpsacDiagnostics | None
 
     def __init__(self, config: EpsacConfig | None = None) -> None:
         cfg = EpsacConfig() if config is None else config
@@ -359,8 +390,8 @@ class EpsacController:
         self._first = True
         self._fallbacks = 0
         self._steps = 0
-        self._record: _Record | None = None
-        self._diag: EpsacDiagnostics | None = None
+        self._record = None
+        self._diag = None
 
     @staticmethod
     def _fresh_z(plan: _Plan, u_prev: FloatArray) -> FloatArray:
@@ -469,7 +500,7 @@ class EpsacController:
             lo, hi = slew_window(plan.u_min, plan.u_max, u_last - plan.slew, u_last + plan.slew)
         else:
             lo, hi = plan.u_min, plan.u_max
-        applied = np.minimum(np.maximum(requested, lo), hi)
+        applied: FloatArray = np.minimum(np.maximum(requested, lo), hi)
 
         # commit
         z[plan.sl_carry] = out[plan.sl_carry]
@@ -663,14 +694,19 @@ class EpsacController:
         plan = self._plan
         n_y = plan.cfg.n_y
         # a float array as it is; anything else (lists, arrays of other kinds) converted
-        ref = r if isinstance(r, np.ndarray) and r.dtype.kind == "f" else as_array("r", r)
+        ref: FloatArray = (
+            r if isinstance(r, np.ndarray) and r.dtype.kind == "f" else as_array("r", r)
+        )
+        rows: FloatArray
         if ref.shape == (n_y,):
-            return ref[plan.row_out]
+            rows = ref[plan.row_out]
+            return rows
         if ref.ndim == 2 and ref.shape[1] == n_y and ref.shape[0] >= 1:
             if not np.isfinite(ref).all():
                 raise ValueError("r: the reference trajectory must be finite")
             idx = np.minimum(plan.row_k, ref.shape[0]) - 1
-            return ref[idx, plan.row_out].astype(float)
+            rows = ref[idx, plan.row_out].astype(float)
+            return rows
         raise ValueError(
             f"r: expected shape ({n_y},) or (H, {n_y}) (a trajectory r(t+1)…r(t+H)), "
             f"got {np.shape(ref)}"

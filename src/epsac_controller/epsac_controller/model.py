@@ -45,15 +45,15 @@ class DiscreteModel:
 
     @property
     def n_states(self) -> int:
-        return self.A.shape[0]
+        return int(self.A.shape[0])
 
     @property
     def n_y(self) -> int:
-        return self.C.shape[0]
+        return int(self.C.shape[0])
 
     @property
     def n_u(self) -> int:
-        return self.B.shape[1]
+        return int(self.B.shape[1])
 
 
 def discretise_transfer_matrix(

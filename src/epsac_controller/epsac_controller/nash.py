@@ -117,17 +117,17 @@ class NashGame:
         n, m = self.M.shape[0], self.B.shape[0]
         if not np.array_equal(self.B[:n], np.eye(n)):
             raise ValueError("B: its first rows must be the variables' bounds (identity)")
-        var_owner = np.asarray(var_owner)
-        row_owner = np.asarray(row_owner)
-        self.B_own = np.where(row_owner[:, None] == var_owner[None, :], self.B, 0.0)
-        self.players = sorted(set(var_owner.tolist()))
+        var_of = np.asarray(var_owner)
+        row_of = np.asarray(row_owner)
+        self.B_own = np.where(row_of[:, None] == var_of[None, :], self.B, 0.0)
+        self.players = sorted(set(var_of.tolist()))
         self.own: dict[int, NDArray[np.intp]] = {}
         self.rows: dict[int, NDArray[np.intp]] = {}
         self.qps: dict[int, FixedQp] = {}
         metric = np.zeros((n, n))
         for j in self.players:
-            own = np.flatnonzero(var_owner == j)
-            rows = np.flatnonzero(row_owner == j)
+            own = np.flatnonzero(var_of == j)
+            rows = np.flatnonzero(row_of == j)
             P_j = self.M[np.ix_(own, own)]
             metric[np.ix_(own, own)] = np.linalg.inv(P_j)
             self.own[j], self.rows[j] = own, rows
@@ -158,7 +158,7 @@ class NashGame:
     def _certified(
         self, cand: Candidate, sweeps: int, tries: int, its: int, solves: int
     ) -> NashResult:
-        self.kkt.prepare(cand._set)
+        self.kkt.prepare(cand.active_set)
         self._last = cand
         return NashResult(cand.x, True, True, sweeps, tries, 0.0, its, solves, "certified", cand)
 
@@ -190,7 +190,7 @@ class NashGame:
             return NashResult(x_free, True, True, 0, 0, 0.0, 0, 0, "interior")
         tries = 0
         if self._last is not None:
-            cand = self.kkt.certify_set(self._last._set, b, lower, upper)
+            cand = self.kkt.certify_set(self._last.active_set, b, lower, upper)
             tries = 1
             if cand.certified:
                 return self._certified(cand, 0, tries, 0, 0)

@@ -37,7 +37,8 @@ FloatArray = NDArray[np.float64]
 def normalised(poly: Sequence[float]) -> FloatArray:
     """``poly`` (ascending powers of ``q⁻¹``) divided by its ``q⁰`` coefficient."""
     p = np.asarray(poly, dtype=float)
-    return p / p[0]
+    out: FloatArray = p / p[0]
+    return out
 
 
 def history_length(c_polys: Sequence[Sequence[float]], d_polys: Sequence[Sequence[float]]) -> int:

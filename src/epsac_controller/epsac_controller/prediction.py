@@ -20,9 +20,10 @@ Hessian of the solidary cost and of player ``j``.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from heli_contract.validation import FieldError
 
@@ -41,7 +42,7 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-def dynamic_matrix(g: Sequence[float], n1: int, n2: int, nu: int) -> FloatArray:
+def dynamic_matrix(g: ArrayLike, n1: int, n2: int, nu: int) -> FloatArray:
     """``G_ij`` of eq (4) from step-response coefficients ``g[k]``, ``k = 0…``.
 
     Row ``r`` is prediction step ``k = n1 + r``; column ``m < nu−1`` is the pulse
@@ -132,7 +133,7 @@ def solidary_gain(G: FloatArray, penalty: FloatArray) -> FloatArray:
             f"N2: the solidary Hessian is ill-conditioned (cond {np.linalg.cond(H):.3g}); "
             "lengthen N2, shorten Nu, or set move_weight > 0"
         )
-    return np.linalg.solve(H, G.T)
+    return cast(FloatArray, np.linalg.solve(H, G.T))
 
 
 def selfish_system(
@@ -194,4 +195,4 @@ def selfish_gain(
             "pairing: the selfish game has no unique unconstrained Nash point for this "
             f"model and pairing (cond {np.linalg.cond(M):.3g})"
         )
-    return np.linalg.solve(M, E)
+    return cast(FloatArray, np.linalg.solve(M, E))

@@ -23,12 +23,11 @@ factorisation) and keeps it; a configuration change builds a new :class:`FixedQp
    OSQP's iterate and its end point is (``QpResult.certified``). OSQP's own polishing is
    off: this step does the same job and proves its result.
 
-OSQP settings, and why (the cause of the multi-millisecond steps of the first version):
-OSQP 1.x also stops on the duality gap (``check_dualgap``, on by default), which for
-these problems — Hessians of ~1e-4 in absolute terms — keeps ADMM running for thousands
-of iterations at tight tolerances even for two variables (replayed by
-``benchmarks/bench_controllers.py``). The exact answer comes from step 3's certificate,
-so ADMM only has to identify the active set: the duality-gap test is off and ``eps``
+OSQP settings, and why: OSQP 1.x also stops on the duality gap (``check_dualgap``, on
+by default), which for these problems — Hessians of ~1e-4 in absolute terms — keeps
+ADMM running for thousands of iterations at tight tolerances even for two variables
+(``docs/controllers.md``). The exact answer comes from step 3's certificate, so ADMM
+only has to identify the active set: the duality-gap test is off and ``eps``
 (``EpsacConfig.qp_eps``, default 1e-6) is moderate. The objective is divided by the
 mean of ``diag P`` over the variables that are not slacks (OSQP's tolerances are
 absolute; the minimiser is unchanged; the slacks' weights ``ρ`` would set the scale
@@ -39,6 +38,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import osqp
@@ -137,7 +137,7 @@ class FixedQp:
         unit &= A.max(axis=1) == 1.0
         self._bound_row = np.flatnonzero(unit)
         self._bound_var = np.argmax(A[self._bound_row], axis=1)
-        p_inv = np.linalg.inv(P)
+        p_inv = cast(FloatArray, np.linalg.inv(P))
         self._neg_p_inv = -p_inv
         self.kkt = KktActiveSet(P, A, A, p_inv)
         #: Whether steps 2 of the module docstring run (tests and benchmarks turn it off).
@@ -164,9 +164,13 @@ class FixedQp:
             check_termination=5,
             warm_starting=True,
         )
-        # osqp's public solve() copies the whole info struct into a SimpleNamespace on
-        # every call, which costs more than solving these small problems; the extension
-        # object it wraps exposes the same fields.
+        # The extension solver that osqp.OSQP wraps (its private ``_solver``), used because
+        # OSQP 1.1's public API cannot do two things this needs: ``update()`` discards the
+        # status of ``update_data_vec`` (a refused vector update, e.g. l > u, would then
+        # silently solve the previous sample's problem), and ``solve()`` copies the whole
+        # info struct into a SimpleNamespace per call, which doubles the cost of these
+        # small solves (2-variable box QP: 38 us public vs 18 us, osqp 1.1.3). Without the
+        # attribute (another OSQP version) :meth:`_osqp` falls back to the public API.
         self._ext = getattr(self._solver, "_solver", None)
 
     def precompute(self, can_lower: NDArray[np.bool_], can_upper: NDArray[np.bool_]) -> int:
@@ -218,11 +222,11 @@ class FixedQp:
         tries = 0
         if self.use_active_set:
             if self._last is not None:
-                cand = self.kkt.certify_set(self._last._set, b, lower, upper)
+                cand = self.kkt.certify_set(self._last.active_set, b, lower, upper)
                 tries = 1
                 if cand.certified:
                     return self._accept(cand, "certified", 0, False, tries)
-                if cand._set.kkt is not None:  # active-set steps from the last set
+                if cand.active_set.kkt is not None:  # active-set steps from the last set
                     found, k = self.kkt.refine(
                         b, lower, upper, *self.kkt.next_guess(cand, lower, upper),
                         self.max_active_set_tries,
@@ -231,12 +235,12 @@ class FixedQp:
                     if found is not None:
                         return self._accept(found, "certified", 0, False, tries)
             elif guess_lower is not None and guess_upper is not None:
-                cand, k = self.kkt.refine(
+                found, k = self.kkt.refine(
                     b, lower, upper, guess_lower, guess_upper, self.max_active_set_tries
                 )
                 tries += k
-                if cand is not None:
-                    return self._accept(cand, "certified", 0, False, tries)
+                if found is not None:
+                    return self._accept(found, "certified", 0, False, tries)
             if self.slack and self._last is not None:
                 # soft output rows: ADMM needs thousands of iterations where the nearly
                 # parallel rows of a horizon meet, the exact primal method a few steps
@@ -249,7 +253,7 @@ class FixedQp:
     def _accept(
         self, cand: Candidate, status: str, iterations: int, called: bool, tries: int
     ) -> QpResult:
-        self.kkt.prepare(cand._set)
+        self.kkt.prepare(cand.active_set)
         self._last = cand
         self._warm = None  # taken from the candidate when OSQP next runs
         return QpResult(cand.x, True, status, iterations, called, True, tries, cand)
@@ -339,7 +343,7 @@ class FixedQp:
         at_lower[extra] = at_upper[extra] = False
         b = -q
         for k in range(1, 4 * (self.n + self.m) + 1):
-            entry = self.kkt._entry(at_lower, at_upper)
+            entry = self.kkt.entry(at_lower, at_upper)
             cand = self.kkt.certify_set(entry, b, lower, upper)
             if cand.certified:
                 return cand, k

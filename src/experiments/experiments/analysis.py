@@ -63,7 +63,7 @@ def analyse_bag(bag: str | Path, *, windows: Mapping[str, tuple[float, float]] |
                    for k, v in (scenario.get("windows") or {}).items()}
         if not windows:
             windows = {"full": (float(data.t[0]), float(data.t[-1]) + data.Ts)}
-    metrics = run_metrics(data, windows, v_min=v_min, v_max=v_max)  # type: ignore[arg-type]
+    metrics = run_metrics(data, windows, v_min=v_min, v_max=v_max)
     controller = info.get("controller") or {}
     solve = data.solve_time_s[np.isfinite(data.solve_time_s)]
     rel = str(bag.relative_to(base)) if base is not None and bag.is_relative_to(base) else str(bag)

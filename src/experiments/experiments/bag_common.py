@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Final
 
 __all__ = ["BAG_VERSION", "BagError", "typestore"]
 
 #: rosbag2 metadata version written (Jazzy's).
-BAG_VERSION = 9
+BAG_VERSION: Final = 9
 
 
 class BagError(ValueError):

@@ -82,13 +82,13 @@ def read_run_bag(path: str | Path, *, exact: bool = False) -> RunData:
     solve = np.full(cmd_stamps.shape, np.nan)
     if "/diagnostics" in raws and len(raws["/diagnostics"]):
         diag_raw = raws["/diagnostics"]
-        values = decode_diagnostics(diag_raw, exact)
+        diag_values = decode_diagnostics(diag_raw, exact)
         pos = np.searchsorted(diag_raw.log_ns, cmd_stamps)
         ok = (pos < diag_raw.log_ns.size)
         ok[ok] &= diag_raw.log_ns[pos[ok]] == cmd_stamps[ok]
-        requested[ok, 0] = values["requested_v_mp"][pos[ok]]
-        requested[ok, 1] = values["requested_v_my"][pos[ok]]
-        solve[ok] = values["solve_time_s"][pos[ok]]
+        requested[ok, 0] = diag_values["requested_v_mp"][pos[ok]]
+        requested[ok, 1] = diag_values["requested_v_my"][pos[ok]]
+        solve[ok] = diag_values["solve_time_s"][pos[ok]]
     info: dict[str, Any] = {}
     run_yaml = path / "run.yaml"
     if run_yaml.is_file():

@@ -13,7 +13,7 @@ step ``k`` the bag holds, all stamped and logged at sim time ``t_k``, in this or
   (:mod:`heli_contract.diagnostics`).
 
 The payloads come from bulk encoders (:mod:`experiments.cdr`) that write the same bytes
-as ``rosbags``' serialiser, at half the cost; ``serializer="rosbags"`` uses the latter.
+as ``rosbags``' serialiser; ``serializer="rosbags"`` uses the latter.
 """
 
 from __future__ import annotations
@@ -145,7 +145,7 @@ def _payloads_fast(run: RunData, diagnostics: Sequence[Mapping[str, Any]],
     columns = value_columns(diagnostics)
     if columns is None:
         out["/diagnostics"] = [
-            encode_diagnostic_array(ns, *_status_args(diagnostics[j], node), _cache=cache)
+            encode_diagnostic_array(ns, *_status_args(diagnostics[j], node), cache=cache)
             for j, ns in enumerate(stamps)]
         return out
     keys, texts = columns

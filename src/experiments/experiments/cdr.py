@@ -1,7 +1,7 @@
 """Bulk decoding of fixed-layout CDR messages with numpy.
 
-Deserialising a long bag message by message (``rosbags``' deserialiser, about 10 µs a
-message in Python) is too slow for an hour at 100 Hz (1.4 M messages). The messages
+Deserialising a long bag message by message (``rosbags``' deserialiser) is too slow for
+an hour at 100 Hz (1.4 M messages; ``docs/experiments.md``, "Speed"). The messages
 the analysis needs from ``joint_states``, ``setpoint``, ``motor_voltages`` and
 ``disturbance`` share one byte layout within a topic (same joint names, same array
 lengths), so they decode as one ``(n, L)`` byte matrix:
@@ -219,15 +219,16 @@ def _cdr_string(text: str) -> bytes:
 def encode_diagnostic_array(stamp_ns: int, level: int, name: str, message: str,
                             hardware_id: str, values: list[tuple[str, str]],
                             frame_id: str = "", *,
-                            _cache: dict[str, bytes] | None = None) -> bytes:
+                            cache: dict[str, bytes] | None = None) -> bytes:
     """A ``diagnostic_msgs/msg/DiagnosticArray`` holding one ``DiagnosticStatus``.
 
     Same bytes as ``rosbags``' serialiser (little-endian CDR): header stamp and frame
     id, one status with ``level`` (uint8), ``name``, ``message``, ``hardware_id`` and the
     ``values`` as ``KeyValue`` string pairs. Every string is 4-aligned relative to the
-    byte after the encapsulation header; nothing else needs alignment.
+    byte after the encapsulation header; nothing else needs alignment. ``cache`` keeps
+    the encoded strings between calls (pass the same dict for many messages).
     """
-    cache = _cache if _cache is not None else {}
+    cache = cache if cache is not None else {}
     parts = [b"\x00\x01\x00\x00",
              struct.pack("<iI", stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)]
     enc = _cdr_string(frame_id)  # at 12: 4-aligned already
@@ -246,13 +247,13 @@ def encode_diagnostic_array(stamp_ns: int, level: int, name: str, message: str,
     parts.append(_PADS[pad] + _U32.pack(len(values)))
     pos += pad + 4
     for key, value in values:
-        enc = cache.get(key)
-        if enc is None:
-            enc = cache[key] = _cdr_string(key)
+        key_enc = cache.get(key)
+        if key_enc is None:
+            key_enc = cache[key] = _cdr_string(key)
         pad = -pos & 3
         parts.append(_PADS[pad])
-        parts.append(enc)
-        pos += pad + len(enc)
+        parts.append(key_enc)
+        pos += pad + len(key_enc)
         raw = value.encode("utf-8")
         pad = -pos & 3
         parts.append(_PADS[pad] + _U32.pack(len(raw) + 1) + raw + b"\x00")

@@ -146,13 +146,14 @@ def _table2_section(rows: Sequence[Mapping[str, Any]], paper_rows: Sequence[Mapp
     tied = []
     for idx in INDICES:
         values = {c: ours[c][idx] for c in ours}
-        o = ordering(values)
-        p = ordering({c: paper[c][idx] for c in paper})
-        equal = o == p
+        ours_order = ordering(values)
+        paper_order = ordering({c: paper[c][idx] for c in paper})
+        equal = ours_order == paper_order
         all_equal &= equal
-        if any(math.isclose(values[a], values[b], rel_tol=1e-6) for a, b in pairwise(o)):
+        if any(math.isclose(values[a], values[b], rel_tol=1e-6)
+               for a, b in pairwise(ours_order)):
             tied.append(idx)
-        lines.append(f"| {idx} | {_order_text(o)} | {_order_text(p)} |"
+        lines.append(f"| {idx} | {_order_text(ours_order)} | {_order_text(paper_order)} |"
                      f" {'yes' if equal else '**no**'} |")
     lines.append("")
     if tied:

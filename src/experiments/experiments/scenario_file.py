@@ -278,12 +278,13 @@ class _Validator:
             out.append(Event(at=at, kind=kind, axis=axis, value=val, duration=dur))
         # Two setpoints on the same axis at the same time would be ambiguous.
         seen: dict[tuple[float, str], int] = {}
-        for i, ev in enumerate(out):
-            if ev.kind == "setpoint":
-                key = (ev.at, ev.axis)
+        for i, event in enumerate(out):
+            if event.kind == "setpoint":
+                key = (event.at, event.axis)
                 if key in seen:
-                    raise self.fail(("events", i), f"second {ev.axis} setpoint at {ev.at!r} s"
-                                                   f" (events[{seen[key]}] is the first)")
+                    raise self.fail(("events", i), f"second {event.axis} setpoint at"
+                                                   f" {event.at!r} s (events[{seen[key]}] is"
+                                                   " the first)")
                 seen[key] = i
         return tuple(sorted(out, key=lambda e: e.at))
 

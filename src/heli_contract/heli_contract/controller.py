@@ -64,8 +64,9 @@ class ControllerConfig(Protocol):
 class ControllerDiagnostics(Protocol):
     """What a controller's last step did."""
 
-    def as_dict(self) -> Mapping[str, float | int | str]:
-        """Flat view, one key per scalar (published by :mod:`heli_contract.diagnostics`)."""
+    def as_dict(self) -> dict[str, float | int | str]:
+        """A new flat dict, one key per scalar (published by
+        :mod:`heli_contract.diagnostics`)."""
         ...
 
 

@@ -17,8 +17,8 @@ import difflib
 import functools
 import math
 import re
-from collections.abc import Callable, Sequence
-from typing import Any, TypeVar
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any, TypeVar, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -94,17 +94,17 @@ def refuse_unknown_fields(owner: str) -> Callable[[type[_T]], type[_T]]:
     constructor raises :func:`unknown_field` instead of Python's ``TypeError``."""
 
     def decorate(cls: type[_T]) -> type[_T]:
-        init = cls.__init__
+        init: Callable[..., None] = cls.__init__
         known: tuple[str, ...] = tuple(cls.__dataclass_fields__)  # type: ignore[attr-defined]
 
-        @functools.wraps(init)
         def __init__(self: _T, *args: Any, **kwargs: Any) -> None:
             for name in kwargs:
                 if name not in known:
                     raise unknown_field(name, owner, known)
             init(self, *args, **kwargs)
 
-        cls.__init__ = __init__  # type: ignore[method-assign]
+        functools.update_wrapper(__init__, init)
+        setattr(cls, "__init__", __init__)  # noqa: B010 (replacing a method of the class)
         return cls
 
     return decorate
@@ -113,6 +113,11 @@ def refuse_unknown_fields(owner: str) -> Callable[[type[_T]], type[_T]]:
 def is_sequence(value: object) -> bool:
     """Whether ``value`` is iterable and not a string."""
     return not isinstance(value, str | bytes) and hasattr(value, "__iter__")
+
+
+def _items(value: object) -> tuple[object, ...]:
+    """The items of a value :func:`is_sequence` accepted."""
+    return tuple(cast("Iterable[object]", value))
 
 
 def _number(value: object) -> float | None:
@@ -187,7 +192,7 @@ def as_float_tuple(
     ``name[k]``), of length ``size`` when given."""
     if not is_sequence(value):
         raise _refuse(name, value, f"expected a sequence of numbers, got {value!r}")
-    items = tuple(value)  # type: ignore[arg-type]
+    items = _items(value)
     if size is not None and len(items) != size:
         raise _refuse(name, value, f"expected {size} values, got {len(items)}")
     if not items:
@@ -204,7 +209,7 @@ def as_int_tuple(
     """``value`` as a tuple of ints (:func:`as_int`), of length ``size`` when given."""
     if not is_sequence(value):
         raise _refuse(name, value, f"expected a sequence of integers, got {value!r}")
-    items = tuple(value)  # type: ignore[arg-type]
+    items = _items(value)
     if size is not None and len(items) != size:
         raise _refuse(name, value, f"expected {size} values, got {len(items)}")
     if not items:
@@ -218,7 +223,7 @@ def as_nested_float(name: str, value: object, depth: int) -> tuple[Any, ...]:
         return as_float_tuple(name, value)
     if not is_sequence(value):
         raise _refuse(name, value, f"expected a nested sequence ({depth} levels), got {value!r}")
-    items = tuple(value)  # type: ignore[arg-type]
+    items = _items(value)
     if not items:
         raise _refuse(name, value, "must not be empty")
     return tuple(as_nested_float(f"{name}[{k}]", item, depth - 1) for k, item in enumerate(items))
@@ -236,7 +241,7 @@ def as_pair(name: str, value: object) -> tuple[float, float]:
     """``value`` as a pair of finite floats (one message names the whole pair)."""
     if not is_sequence(value):
         raise _refuse(name, value, f"expected a pair of numbers, got {value!r}")
-    items = tuple(value)  # type: ignore[arg-type]
+    items = _items(value)
     if len(items) != 2:
         raise _refuse(name, value, f"expected a pair of numbers, got {len(items)} values")
     numbers = [_number(item) for item in items]
@@ -294,7 +299,7 @@ def as_names(name: str, value: object, size: int) -> tuple[str, ...]:
     """``value`` as ``size`` unique identifiers (channel names used in keys)."""
     if not is_sequence(value):
         raise _refuse(name, value, f"expected a sequence of names, got {value!r}")
-    names = tuple(value)  # type: ignore[arg-type]
+    names = _items(value)
     if len(names) != size:
         raise _refuse(name, value, f"expected {size} names, got {len(names)}")
     for k, item in enumerate(names):
@@ -302,7 +307,7 @@ def as_names(name: str, value: object, size: int) -> tuple[str, ...]:
             raise _refuse(f"{name}[{k}]", item, f"expected an identifier, got {item!r}")
     if len(set(names)) != size:
         raise _refuse(name, value, f"names must be unique, got {names}")
-    return names
+    return cast("tuple[str, ...]", names)  # every item checked to be a str above
 
 
 def broadcast(value: object, size: int) -> object:

@@ -1,9 +1,9 @@
 """Fixed-step integration of eqs (13)-(14) over one sample with zero-order-hold inputs.
 
-The plant is four states, so the per-step cost is dominated by interpreter overhead:
-a classic fourth-order Runge-Kutta (RK4) written on Python floats, with the parameters
-bound once into a closure, is several times faster than the same scheme on numpy
-arrays (``benchmarks/bench_plant.py`` measures both against ``solve_ivp``).
+The scheme is the classic fourth-order Runge-Kutta (RK4), written on Python floats
+with the parameters bound once into a closure: with four states the per-step cost is
+interpreter overhead, which numpy arrays would add to (``docs/model.md`` gives the
+measured cost of both against ``solve_ivp``).
 
 Inputs (voltages and disturbance torques) are held constant over the sample (ZOH), so
 the generalised forces ``K v + tau`` are computed once per sample. Yaw ``ψ`` does not

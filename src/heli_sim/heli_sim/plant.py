@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -123,7 +124,7 @@ class PlantConfig:
                                  changes[name])
         values = {f.name: getattr(self, f.name) for f in fields(self)}
         values.update(changes)
-        return PlantConfig(**values)  # type: ignore[arg-type]
+        return PlantConfig(**values)
 
 
 class HeliPlant:
@@ -215,7 +216,10 @@ class HeliPlant:
 
     def saturate(self, v: ArrayLike) -> FloatArray:
         """``v`` clipped to ``[v_min, v_max]`` (does not step)."""
-        return np.clip(np.asarray(v, dtype=float), self._config.v_min, self._config.v_max)
+        clipped: FloatArray = np.clip(
+            np.asarray(v, dtype=float), self._config.v_min, self._config.v_max
+        )
+        return clipped
 
     def step(self, v: ArrayLike, tau: ArrayLike = (0.0, 0.0)) -> FloatArray:
         """Advance one sample with voltages ``v`` and disturbance torques ``tau`` held.
@@ -230,26 +234,28 @@ class HeliPlant:
         # Fast path on Python floats (``tolist`` is cheaper than unpacking numpy scalars);
         # anything but an array, list or tuple (a string unpacks too) goes through
         # ``as_vector``, which converts what it accepts and names what it refuses.
-        if type(v) is np.ndarray:
-            v = v.tolist()
-        elif type(v) is not tuple and type(v) is not list:
-            v = as_vector("v", v, 2).tolist()
-        if type(tau) is np.ndarray:
-            tau = tau.tolist()
-        elif type(tau) is not tuple and type(tau) is not list:
-            tau = as_vector("tau", tau, 2).tolist()
+        volts: Any = v
+        torques: Any = tau
+        if type(volts) is np.ndarray:
+            volts = volts.tolist()
+        elif type(volts) is not tuple and type(volts) is not list:
+            volts = as_vector("v", volts, 2).tolist()
+        if type(torques) is np.ndarray:
+            torques = torques.tolist()
+        elif type(torques) is not tuple and type(torques) is not list:
+            torques = as_vector("tau", torques, 2).tolist()
         try:
-            v0, v1 = v  # type: ignore[misc]
-            t0, t1 = tau  # type: ignore[misc]
+            v0, v1 = volts
+            t0, t1 = torques
             v0 = float(v0)
             v1 = float(v1)
             t0 = float(t0)
             t1 = float(t1)
         except (TypeError, ValueError):
-            self._check_inputs(v, tau)
+            self._check_inputs(volts, torques)
             raise
         if not (math.isfinite(v0 + v1) and math.isfinite(t0 + t1)):
-            self._check_inputs(v, tau)
+            self._check_inputs(volts, torques)
         # Saturation (NaN-free here).
         v0 = self._vmin0 if v0 < self._vmin0 else self._vmax0 if v0 > self._vmax0 else v0
         v1 = self._vmin1 if v1 < self._vmin1 else self._vmax1 if v1 > self._vmax1 else v1

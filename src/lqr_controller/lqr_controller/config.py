@@ -39,7 +39,10 @@ DESIGNS: tuple[str, ...] = ("discrete", "continuous")
 _MATRICES = ("a_matrix", "b_matrix", "c_matrix")
 
 
-def _eq15_state_space() -> tuple[tuple, tuple, tuple]:
+Matrix = tuple[tuple[float, ...], ...]
+
+
+def _eq15_state_space() -> tuple[Matrix, Matrix, Matrix]:
     (b11, b12), (b21, b22) = paper.EQ15_NUM
     a_p, a_y = paper.EQ15_POLE
     A = ((0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, -a_p, 0.0), (0.0, 0.0, 0.0, -a_y))

@@ -228,7 +228,7 @@ class LqrController:
         rv = as_vector("r", r, d.cfg.n_y)
         requested = d.u_op - d.K_x @ xv + d.K_ref @ rv - d.K_z @ self._z
         solve_time = time.perf_counter() - t0
-        applied = np.minimum(np.maximum(requested, d.u_min), d.u_max)
+        applied: FloatArray = np.minimum(np.maximum(requested, d.u_min), d.u_max)
         saturated = int(np.count_nonzero(applied != requested))
         integrating = not (d.cfg.anti_windup and saturated)
         if integrating:
