@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -718,6 +718,12 @@ def controller_from_fields(fields: Mapping[str, Any]) -> EpsacController:
     absent fields keep the paper's defaults): the factory of the ``"epsac"`` controller
     type (:data:`heli_contract.controller.CONTROLLER_FACTORIES`)."""
     return EpsacController(EpsacConfig(**fields))
+
+
+if TYPE_CHECKING:  # mypy checks the class against the controller interface
+    from heli_contract.controller import Controller
+
+    _IMPLEMENTS: type[Controller] = EpsacController
 
 
 def _rebuilt_history(history: FloatArray, old_len: int, plan: _Plan) -> FloatArray:

@@ -82,24 +82,17 @@ class Field:
 
 @dataclass(frozen=True)
 class Topic:
-    """One topic of the graph.
+    """One topic of the graph."""
 
-    Attributes:
-        name: Relative topic name.
-        type: ROS 2 message type (``package/msg/Name``).
-        qos: Profile of its publisher and subscribers.
-        source: The node role that publishes it.
-        sinks: The node roles that subscribe to it.
-        fields: The message fields the graph fills, with units.
-        description: When it is published and what it means.
-    """
-
+    #: Relative topic name.
     name: str
+    #: ROS 2 message type (``package/msg/Name``).
     type: str
+    #: Profile of its publisher and subscribers.
     qos: Qos
-    source: str
-    sinks: tuple[str, ...]
+    #: The message fields the graph fills, with units.
     fields: tuple[Field, ...]
+    #: Who publishes it (-> who subscribes), when, and what it means.
     description: str
 
     @property
@@ -113,77 +106,30 @@ def bag_name(name: str) -> str:
     return "/" + name.lstrip("/")
 
 
-JOINT_STATES = Topic(
-    name="joint_states",
-    type="sensor_msgs/msg/JointState",
-    qos=CONTROL_QOS,
-    source="heli_sim",
-    sinks=("controller", "recorder"),
-    fields=(
-        Field("header.stamp", "s", ("sim time t_k",)),
-        Field("name", "", JOINT_NAMES),
-        Field("position", "rad", ("theta", "psi")),
-        Field("velocity", "rad/s", ("theta_dot", "psi_dot")),
-    ),
-    description="the measured angles and the rates at t_k, every sample (100 Hz)",
-)
+_STAMP = Field("header.stamp", "s", ("sim time t_k",))
+_JOINTS = Field("name", "", JOINT_NAMES)
+_JOINT_STATE = "sensor_msgs/msg/JointState"
+_FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
 
-MOTOR_VOLTAGES = Topic(
-    name="motor_voltages",
-    type="std_msgs/msg/Float64MultiArray",
-    qos=CONTROL_QOS,
-    source="controller",
-    sinks=("heli_sim", "recorder"),
-    fields=(Field("data", "V", ("V_mp", "V_my")),),
-    description="the command answering the state of t_k, applied over [t_k, t_k+1)",
-)
-
-SETPOINT = Topic(
-    name="setpoint",
-    type="sensor_msgs/msg/JointState",
-    qos=CONTROL_QOS,
-    source="scenario",
-    sinks=("controller", "recorder"),
-    fields=(
-        Field("header.stamp", "s", ("sim time t_k",)),
-        Field("name", "", JOINT_NAMES),
-        Field("position", "rad", ("theta_ref", "psi_ref")),
-    ),
-    description="the reference, published at t_0 and on change, held between messages",
-)
-
-DISTURBANCE = Topic(
-    name="disturbance",
-    type="std_msgs/msg/Float64MultiArray",
-    qos=CONTROL_QOS,
-    source="scenario",
-    sinks=("heli_sim", "recorder"),
-    fields=(Field("data", "N·m", ("tau_pitch", "tau_yaw")),),
-    description="torques added to eqs (13)-(14), published at t_0 and on change, held",
-)
-
-DIAGNOSTICS = Topic(
-    name="diagnostics",
-    type="diagnostic_msgs/msg/DiagnosticArray",
-    qos=CONTROL_QOS,
-    source="controller",
-    sinks=("recorder",),
-    fields=(
-        Field("header.stamp", "s", ("sim time t_k",)),
-        Field("status", "", ("the controller's diagnostics (heli_contract.diagnostics)",)),
-    ),
-    description="what the step answering t_k did, with each command",
-)
-
-CLOCK = Topic(
-    name="clock",
-    type="rosgraph_msgs/msg/Clock",
-    qos=CLOCK_QOS,
-    source="heli_sim",
-    sinks=("every node with use_sim_time",),
-    fields=(Field("clock", "s", ("sim time t_k",)),),
-    description="sim time, every sample",
-)
+JOINT_STATES = Topic("joint_states", _JOINT_STATE, CONTROL_QOS, (
+    _STAMP, _JOINTS, Field("position", "rad", ("theta", "psi")),
+    Field("velocity", "rad/s", ("theta_dot", "psi_dot"))),
+    "heli_sim -> controller, recorder: the measured angles and the rates at t_k, 100 Hz")
+MOTOR_VOLTAGES = Topic("motor_voltages", _FLOAT64_ARRAY, CONTROL_QOS, (
+    Field("data", "V", ("V_mp", "V_my")),),
+    "controller -> heli_sim: the command answering t_k, applied over [t_k, t_k+1)")
+SETPOINT = Topic("setpoint", _JOINT_STATE, CONTROL_QOS, (
+    _STAMP, _JOINTS, Field("position", "rad", ("theta_ref", "psi_ref"))),
+    "scenario -> controller: the reference, at t_0 and on change, held in between")
+DISTURBANCE = Topic("disturbance", _FLOAT64_ARRAY, CONTROL_QOS, (
+    Field("data", "N·m", ("tau_pitch", "tau_yaw")),),
+    "scenario -> heli_sim: torques added to eqs (13)-(14), at t_0 and on change, held")
+DIAGNOSTICS = Topic("diagnostics", "diagnostic_msgs/msg/DiagnosticArray", CONTROL_QOS, (
+    _STAMP, Field("status", "", ("one status: heli_contract.diagnostics",))),
+    "controller: what the step answering t_k did, with each command")
+CLOCK = Topic("clock", "rosgraph_msgs/msg/Clock", CLOCK_QOS, (
+    Field("clock", "s", ("sim time t_k",)),),
+    "heli_sim -> every node with use_sim_time: sim time, every sample")
 
 #: Every topic of the graph by relative name (in the README table's order, which is
 #: also the order in which a bag's connections are added).

@@ -81,12 +81,13 @@ def _refuse(name: str, value: object, reason: str) -> FieldError:
     return FieldError(_base(name), f"{name}: {reason}", value)
 
 
-def unknown_field(name: str, owner: str, known: Sequence[str]) -> FieldError:
-    """The refusal of a field ``owner`` does not have: names the closest known field,
-    or lists them all when none is close."""
+def unknown_field(name: str, owner: str, known: Sequence[str], value: object = None
+                  ) -> FieldError:
+    """The refusal of a field ``owner`` does not have (given ``value``): names the
+    closest known field, or lists them all when none is close."""
     close = difflib.get_close_matches(name, known, n=1)
     hint = f"did you mean {close[0]!r}?" if close else f"known: {', '.join(known)}"
-    return FieldError(name, f"{name}: unknown {owner} field ({hint})", name)
+    return FieldError(name, f"{name}: unknown {owner} field ({hint})", value)
 
 
 def refuse_unknown_fields(owner: str) -> Callable[[type[_T]], type[_T]]:
@@ -100,7 +101,7 @@ def refuse_unknown_fields(owner: str) -> Callable[[type[_T]], type[_T]]:
         def __init__(self: _T, *args: Any, **kwargs: Any) -> None:
             for name in kwargs:
                 if name not in known:
-                    raise unknown_field(name, owner, known)
+                    raise unknown_field(name, owner, known, kwargs[name])
             init(self, *args, **kwargs)
 
         functools.update_wrapper(__init__, init)
@@ -179,6 +180,18 @@ def as_int(name: str, value: object, *, minimum: int | None = None, strict: bool
     return result
 
 
+def _sequence(name: str, value: object, size: int | None, what: str) -> tuple[object, ...]:
+    """The items of ``value``, a non-empty sequence (of ``size`` items when given)."""
+    if not is_sequence(value):
+        raise _refuse(name, value, f"expected {what}, got {value!r}")
+    items = _items(value)
+    if size is not None and len(items) != size:
+        raise _refuse(name, value, f"expected {size} values, got {len(items)}")
+    if not items:
+        raise _refuse(name, value, "must not be empty")
+    return items
+
+
 def as_float_tuple(
     name: str,
     value: object,
@@ -190,13 +203,7 @@ def as_float_tuple(
 ) -> tuple[float, ...]:
     """``value`` as a tuple of floats (each checked as :func:`as_float`, named
     ``name[k]``), of length ``size`` when given."""
-    if not is_sequence(value):
-        raise _refuse(name, value, f"expected a sequence of numbers, got {value!r}")
-    items = _items(value)
-    if size is not None and len(items) != size:
-        raise _refuse(name, value, f"expected {size} values, got {len(items)}")
-    if not items:
-        raise _refuse(name, value, "must not be empty")
+    items = _sequence(name, value, size, "a sequence of numbers")
     return tuple(
         as_float(f"{name}[{k}]", item, positive=positive, nonneg=nonneg, allow_inf=allow_inf)
         for k, item in enumerate(items)
@@ -207,13 +214,7 @@ def as_int_tuple(
     name: str, value: object, size: int | None = None, *, minimum: int | None = None
 ) -> tuple[int, ...]:
     """``value`` as a tuple of ints (:func:`as_int`), of length ``size`` when given."""
-    if not is_sequence(value):
-        raise _refuse(name, value, f"expected a sequence of integers, got {value!r}")
-    items = _items(value)
-    if size is not None and len(items) != size:
-        raise _refuse(name, value, f"expected {size} values, got {len(items)}")
-    if not items:
-        raise _refuse(name, value, "must not be empty")
+    items = _sequence(name, value, size, "a sequence of integers")
     return tuple(as_int(f"{name}[{k}]", item, minimum=minimum) for k, item in enumerate(items))
 
 
@@ -221,11 +222,7 @@ def as_nested_float(name: str, value: object, depth: int) -> tuple[Any, ...]:
     """``value`` as nested tuples of finite floats, ``depth`` levels deep (>= 1)."""
     if depth == 1:
         return as_float_tuple(name, value)
-    if not is_sequence(value):
-        raise _refuse(name, value, f"expected a nested sequence ({depth} levels), got {value!r}")
-    items = _items(value)
-    if not items:
-        raise _refuse(name, value, "must not be empty")
+    items = _sequence(name, value, None, f"a nested sequence ({depth} levels)")
     return tuple(as_nested_float(f"{name}[{k}]", item, depth - 1) for k, item in enumerate(items))
 
 

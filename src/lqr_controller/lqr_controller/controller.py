@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 import scipy.linalg
@@ -255,3 +255,9 @@ def controller_from_fields(fields: Mapping[str, Any]) -> LqrController:
     absent fields keep the paper's defaults): the factory of the ``"lqr"`` controller type
     (:data:`heli_contract.controller.CONTROLLER_FACTORIES`)."""
     return LqrController(LqrConfig(**fields))
+
+
+if TYPE_CHECKING:  # mypy checks the class against the controller interface
+    from heli_contract.controller import Controller
+
+    _IMPLEMENTS: type[Controller] = LqrController

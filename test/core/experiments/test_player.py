@@ -10,6 +10,7 @@ import pytest
 from experiments.player import ScenarioPlayer, load_node_parameters, scenario_from_parameters
 from experiments.scenario import ScenarioError, scenario_signals
 from experiments.scenario_file import load_scenario
+from heli_contract.validation import FieldError
 
 CONFIG = Path(__file__).resolve().parents[3] / "src" / "experiments" / "config"
 
@@ -57,3 +58,12 @@ def test_parameters_are_checked(tmp_path):
     bad.write_text("other_node:\n  ros__parameters: {scenario: smoke}\n")
     with pytest.raises(ScenarioError, match="no ros__parameters"):
         load_node_parameters(bad)
+
+
+def test_refused_parameters_carry_their_name_and_value():
+    for params, field, value in (({"scenario": "smoke", "rate": 100}, "rate", 100),
+                                 ({"scenario": 3}, "scenario", 3)):
+        with pytest.raises(FieldError) as info:
+            scenario_from_parameters(params)
+        assert isinstance(info.value, ScenarioError)
+        assert (info.value.field, info.value.value) == (field, value)

@@ -150,3 +150,30 @@ def test_refused_plant_override_has_its_line(write_scenario, minimal_text, overr
     assert info.value.field == "plant.overrides"
     assert info.value.line == 7
     assert f"{sc.source}:7: plant.overrides: {override.split(':')[0]}" in str(info.value)
+
+
+def test_unknown_controller_parameter_names_the_field_and_its_line(write_scenario, minimal_text):
+    text = minimal_text.replace("params: {strategy: solidary}",
+                                "params: {strategy: solidary, Nuu: 2}")
+    sc = load_scenario(write_scenario(text))
+    with pytest.raises(ScenarioError) as info:
+        build_controller(sc.controllers[0], sc)
+    assert info.value.field == "controllers[0].params.Nuu"
+    assert info.value.line == 10 and info.value.value == 2
+    assert str(info.value) == (f"{sc.source}:10: controllers[0].params.Nuu: a: Nuu: unknown"
+                               " EpsacConfig field (did you mean 'Nu'?)")
+
+
+def test_the_controller_gets_the_measurement_it_declares(smoke, smoke_runs):
+    """LQR (measurement "state") answers the state, EPSAC ("outputs") the angles alone:
+    replaying a run's measurements through a fresh controller gives its commands."""
+    from heli_contract.controller import make_controller
+
+    for name in ("lqr", "solidary-clipping"):
+        res = smoke_runs[name]
+        ctrl = make_controller(res.controller.type, res.controller.params)
+        d = res.data
+        full = ctrl.measurement == "state"
+        for k in range(25):
+            x = np.concatenate([d.position[k], d.velocity[k]]) if full else d.position[k]
+            assert np.array_equal(ctrl.step(x, d.setpoint[k]), d.command[k]), (name, k)

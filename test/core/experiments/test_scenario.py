@@ -7,6 +7,7 @@ import pytest
 
 from experiments.scenario import ScenarioError, scenario_signals
 from experiments.scenario_file import load_scenario, parse_scenario, scenario_from_mapping
+from heli_contract.validation import FieldError
 
 
 @pytest.mark.parametrize("name", ["exp1_lqr_vs_clipping", "exp2_constrained", "smoke"])
@@ -178,3 +179,11 @@ def test_signals_hold_setpoints_and_time_disturbances(minimal_text):
     # The yaw disturbance acts over [0.5, 0.6): samples 50..59 exactly.
     assert np.flatnonzero(tau[:, 1]).tolist() == list(range(50, 60))
     assert np.all(tau[50:60, 1] == 0.02) and np.all(tau[:, 0] == 0.0)
+
+
+def test_a_refused_value_is_carried_with_its_field(write_scenario, minimal_text):
+    err = _refused(write_scenario, minimal_text.replace("value: 0.02,", "value: .inf,"))
+    assert (err.field, err.value, err.line) == ("events[1].value", float("inf"), 8)
+    assert isinstance(err, FieldError)
+    err = _refused(write_scenario, minimal_text.replace("type: epsac", "type: pid"))
+    assert (err.field, err.value) == ("controllers[0].type", "pid")
