@@ -3,13 +3,14 @@ reproduction (``heli-experiments``; ``docs/experiments.md``).
 
 Modules, from input to output:
 
-- :mod:`~experiments.scenario`: scenario files, their validator and held signals;
+- :mod:`~experiments.scenario`: what a scenario is, and its held signals;
+- :mod:`~experiments.scenario_file`: scenario files, their validator, shipped scenarios;
 - :mod:`~experiments.player`: what a scenario node publishes, and its parameters;
 - :mod:`~experiments.runner`: deterministic closed-loop runs of the cores, in process;
-- :mod:`~experiments.contract`: the graph contract's topics and types as bags hold them;
-- :mod:`~experiments.bag` (:mod:`~experiments.bag_writer`, :mod:`~experiments.bag_reader`,
+- :mod:`~experiments.bag` (:mod:`~experiments.bag_writer`, :mod:`~experiments.bag_raw`,
+  :mod:`~experiments.bag_decode`, :mod:`~experiments.bag_reader`,
   :mod:`~experiments.bag_common`, :mod:`~experiments.cdr`): rosbag2/MCAP writing and
-  bulk reading;
+  bulk reading, with the graph contract of :mod:`heli_contract.topics`;
 - :mod:`~experiments.recording`: a run's bag directory with its ``run.yaml``;
 - :mod:`~experiments.rundata`: a run's signals as arrays;
 - :mod:`~experiments.metrics`: ISE/IAE/ITAE in both conventions, step and effort figures;

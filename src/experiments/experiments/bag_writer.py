@@ -202,8 +202,10 @@ def write_run_bag(path: str | Path, run: RunData, diagnostics: Sequence[Mapping[
     writer = Writer(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     try:
-        # No offered QoS profiles are recorded: every topic of the graph uses the default
-        # (reliable, volatile, keep last 10), which is what a player falls back to.
+        # No offered QoS profiles are recorded: every data topic of the graph uses the
+        # default (reliable, volatile, keep last 10: heli_contract.topics.CONTROL_QOS),
+        # which is what a player falls back to; a reliable /clock also serves rclpy's
+        # best-effort clock subscription (CLOCK_QOS).
         conns = {topic: writer.add_connection(topic, msgtype, typestore=ts)
                  for topic, msgtype in BAG_TOPIC_TYPES.items()}
         write = writer.write

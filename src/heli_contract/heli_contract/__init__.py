@@ -9,6 +9,7 @@
 - :mod:`heli_contract.controller`: the controller interface (:class:`Controller`) and
   the registry of controller types.
 
-Importing this package imports nothing; each module imports the standard library and,
-for :mod:`~heli_contract.validation` and :mod:`~heli_contract.controller`, numpy.
+Importing this package imports nothing; its modules import the standard library and
+numpy (``paper`` and ``topics`` the standard library only), never a middleware or
+another package of the workspace.
 """
