@@ -20,10 +20,11 @@ REPO_ROOT = Path(__file__).resolve().parents[3]
 DOC = REPO_ROOT / "docs" / "development.md"
 PACKAGES = sorted(p.parent.name for p in (REPO_ROOT / "src").glob("*/package.xml"))
 #: Top-level modules that are a middleware: the ROS client library, generated message
-#: and service packages, Zenoh, and the project's seam over them.
+#: and service packages, Zenoh. (``node_runtime``, the seam over them, is a package of
+#: ours: the "may import" column governs it.)
 MIDDLEWARE = {
     "rclpy", "rcl_interfaces", "rosidl_runtime_py", "rosidl_parser", "builtin_interfaces",
-    "std_msgs", "sensor_msgs", "diagnostic_msgs", "rosgraph_msgs", "zenoh", "node_runtime",
+    "std_msgs", "sensor_msgs", "diagnostic_msgs", "rosgraph_msgs", "zenoh",
 }
 
 
