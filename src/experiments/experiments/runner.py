@@ -19,7 +19,7 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,6 +27,9 @@ from experiments.rundata import RunData
 from experiments.scenario import ControllerSpec, Scenario, ScenarioError, scenario_signals
 from heli_contract.controller import CONTROLLER_TYPES, Controller, make_controller
 from heli_contract.validation import FieldError
+
+if TYPE_CHECKING:
+    from heli_sim import HeliPlant
 
 __all__ = [
     "PreparedRun",
@@ -113,7 +116,7 @@ class RunResult:
         }
 
 
-def build_plant(scenario: Scenario) -> tuple[Any, dict[str, Any]]:
+def build_plant(scenario: Scenario) -> tuple[HeliPlant, dict[str, Any]]:
     """The :class:`heli_sim.HeliPlant` of ``scenario`` and its full description.
 
     Raises:
@@ -199,7 +202,7 @@ def build_controller(spec: ControllerSpec, scenario: Scenario) -> tuple[Controll
 class PreparedRun:
     """A run's freshly built plant and controller, with their full descriptions."""
 
-    plant: Any
+    plant: HeliPlant
     plant_desc: dict[str, Any]
     controller: Controller
     config: dict[str, Any]

@@ -112,12 +112,18 @@ def test_refused_controller_parameter_names_the_field(smoke):
         build_controller(unknown, sc)
 
 
-def test_refused_controller_parameter_has_its_line(write_scenario, minimal_text):
+def _refused_params(write_scenario, minimal_text, extra: str):
+    """The scenario with ``extra`` in its controller's params, and build_controller's error."""
     text = minimal_text.replace("params: {strategy: solidary}",
-                                "params: {strategy: solidary, N2: 0}")
+                                f"params: {{strategy: solidary, {extra}}}")
     sc = load_scenario(write_scenario(text))
     with pytest.raises(ScenarioError) as info:
         build_controller(sc.controllers[0], sc)
+    return sc, info
+
+
+def test_refused_controller_parameter_has_its_line(write_scenario, minimal_text):
+    sc, info = _refused_params(write_scenario, minimal_text, "N2: 0")
     assert info.value.field == "controllers[0].params.N2"
     assert info.value.line == 10
     assert f"{sc.source}:10: controllers[0].params.N2: a: N2" in str(info.value)
@@ -153,11 +159,7 @@ def test_refused_plant_override_has_its_line(write_scenario, minimal_text, overr
 
 
 def test_unknown_controller_parameter_names_the_field_and_its_line(write_scenario, minimal_text):
-    text = minimal_text.replace("params: {strategy: solidary}",
-                                "params: {strategy: solidary, Nuu: 2}")
-    sc = load_scenario(write_scenario(text))
-    with pytest.raises(ScenarioError) as info:
-        build_controller(sc.controllers[0], sc)
+    sc, info = _refused_params(write_scenario, minimal_text, "Nuu: 2")
     assert info.value.field == "controllers[0].params.Nuu"
     assert info.value.line == 10 and info.value.value == 2
     assert str(info.value) == (f"{sc.source}:10: controllers[0].params.Nuu: a: Nuu: unknown"
