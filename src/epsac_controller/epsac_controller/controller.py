@@ -26,7 +26,8 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -57,9 +58,10 @@ from epsac_controller.prediction import (
     solidary_hessian,
 )
 from epsac_controller.qp import INFTY, FixedQp, QpResult
-from heli_sim.validation import as_array, as_vector
+from heli_contract.controller import Measurement
+from heli_contract.validation import FieldError, as_array, as_vector
 
-__all__ = ["EpsacController", "base_update", "slew_window"]
+__all__ = ["EpsacController", "base_update", "controller_from_fields", "slew_window"]
 
 FloatArray = NDArray[np.float64]
 
@@ -112,7 +114,7 @@ class _Plan:
     """Everything derived from one configuration: matrices, gains, QPs.
 
     Built completely before it replaces the previous plan, so a configuration that
-    cannot be built (``ValueError``) leaves the controller as it was.
+    cannot be built (``FieldError``) leaves the controller as it was.
     """
 
     def __init__(self, cfg: EpsacConfig) -> None:
@@ -263,6 +265,29 @@ class _Record:
         "y_base",
     )
 
+    U: FloatArray | None  # the moves (computed from ``error`` when read, for clipping)
+    active: int  # active rows, or one of the _COUNT_* sentinels
+    applied: FloatArray
+    bounds: tuple[FloatArray, FloatArray]
+    certified: bool
+    error: FloatArray
+    fallback: str
+    fallbacks: int
+    iterations: int
+    noise: FloatArray
+    plan: _Plan
+    qp_solves: int
+    requested: FloatArray
+    residual: float | NashResult
+    solve_time: float
+    status: str
+    step: int
+    step_time: float
+    sweeps: int
+    violation: float
+    x_full: FloatArray
+    y_base: FloatArray
+
 
 class EpsacController:
     """MIMO EPSAC predictive controller (paper Section II).
@@ -272,7 +297,8 @@ class EpsacController:
 
     ``step(y, r)`` returns the absolute input voltages to apply over the next sample;
     :attr:`diagnostics` describes the last step; :meth:`reconfigure` changes fields at
-    run time without a bump; :meth:`reset` forgets the past.
+    run time without a bump; :meth:`reset` forgets the past. It implements
+    :class:`heli_contract.controller.Controller` and measures the outputs ``[θ, ψ]``.
 
     Example:
         >>> from epsac_controller import EpsacConfig, EpsacController
@@ -282,10 +308,22 @@ class EpsacController:
         'epsac'
     """
 
+    #: What :meth:`step` takes as ``y``: the measured outputs.
+    measurement: ClassVar[Measurement] = "outputs"
+
+    _plan: _Plan
+    _z: FloatArray  # z = [s, history, u_last, y, 1] of the module docstring
+    _first: bool
+    _fallbacks: int
+    _steps: int
+    _record: _Record | None
+    _diag: EpsacDiagnostics | None
+
     def __init__(self, config: EpsacConfig | None = None) -> None:
         cfg = EpsacConfig() if config is None else config
         if not isinstance(cfg, EpsacConfig):
-            raise ValueError(f"config: expected an EpsacConfig, got {type(cfg).__name__}")
+            raise FieldError("config", f"config: expected an EpsacConfig, got {type(cfg).__name__}",
+                             cfg)
         self._plan = _Plan(cfg)
         self.reset()
 
@@ -352,8 +390,8 @@ class EpsacController:
         self._first = True
         self._fallbacks = 0
         self._steps = 0
-        self._record: _Record | None = None
-        self._diag: EpsacDiagnostics | None = None
+        self._record = None
+        self._diag = None
 
     @staticmethod
     def _fresh_z(plan: _Plan, u_prev: FloatArray) -> FloatArray:
@@ -366,7 +404,8 @@ class EpsacController:
         """Change configuration fields at run time, bumplessly.
 
         The new configuration is validated and every matrix and QP rebuilt *before*
-        anything changes; a refused change raises ``ValueError`` naming the field and
+        anything changes; a refused change raises
+        :class:`~heli_contract.validation.FieldError` naming the field (``.field``) and
         leaves the controller exactly as it was. The model state, the last applied
         input and the disturbance history are kept, so switching strategy, constraint
         mode, horizons, weights or limits mid-run causes no jump beyond what the new
@@ -461,7 +500,7 @@ class EpsacController:
             lo, hi = slew_window(plan.u_min, plan.u_max, u_last - plan.slew, u_last + plan.slew)
         else:
             lo, hi = plan.u_min, plan.u_max
-        applied = np.minimum(np.maximum(requested, lo), hi)
+        applied: FloatArray = np.minimum(np.maximum(requested, lo), hi)
 
         # commit
         z[plan.sl_carry] = out[plan.sl_carry]
@@ -655,18 +694,36 @@ class EpsacController:
         plan = self._plan
         n_y = plan.cfg.n_y
         # a float array as it is; anything else (lists, arrays of other kinds) converted
-        ref = r if isinstance(r, np.ndarray) and r.dtype.kind == "f" else as_array("r", r)
+        ref: FloatArray = (
+            r if isinstance(r, np.ndarray) and r.dtype.kind == "f" else as_array("r", r)
+        )
+        rows: FloatArray
         if ref.shape == (n_y,):
-            return ref[plan.row_out]
+            rows = ref[plan.row_out]
+            return rows
         if ref.ndim == 2 and ref.shape[1] == n_y and ref.shape[0] >= 1:
             if not np.isfinite(ref).all():
                 raise ValueError("r: the reference trajectory must be finite")
             idx = np.minimum(plan.row_k, ref.shape[0]) - 1
-            return ref[idx, plan.row_out].astype(float)
+            rows = ref[idx, plan.row_out].astype(float)
+            return rows
         raise ValueError(
             f"r: expected shape ({n_y},) or (H, {n_y}) (a trajectory r(t+1)…r(t+H)), "
             f"got {np.shape(ref)}"
         )
+
+
+def controller_from_fields(fields: Mapping[str, Any]) -> EpsacController:
+    """The controller configured with ``fields`` (:class:`EpsacConfig` keyword arguments;
+    absent fields keep the paper's defaults): the factory of the ``"epsac"`` controller
+    type (:data:`heli_contract.controller.CONTROLLER_FACTORIES`)."""
+    return EpsacController(EpsacConfig(**fields))
+
+
+if TYPE_CHECKING:  # mypy checks the class against the controller interface
+    from heli_contract.controller import Controller
+
+    _IMPLEMENTS: type[Controller] = EpsacController
 
 
 def _rebuilt_history(history: FloatArray, old_len: int, plan: _Plan) -> FloatArray:

@@ -32,7 +32,7 @@ METRICS_FORMAT = "heli-experiments/metrics/1"
 
 
 def _paper_limits() -> tuple[tuple[float, float], tuple[float, float]]:
-    from heli_sim import paper
+    from heli_contract import paper
 
     return tuple(paper.V_MIN), tuple(paper.V_MAX)  # type: ignore[return-value]
 
@@ -63,7 +63,7 @@ def analyse_bag(bag: str | Path, *, windows: Mapping[str, tuple[float, float]] |
                    for k, v in (scenario.get("windows") or {}).items()}
         if not windows:
             windows = {"full": (float(data.t[0]), float(data.t[-1]) + data.Ts)}
-    metrics = run_metrics(data, windows, v_min=v_min, v_max=v_max)  # type: ignore[arg-type]
+    metrics = run_metrics(data, windows, v_min=v_min, v_max=v_max)
     controller = info.get("controller") or {}
     solve = data.solve_time_s[np.isfinite(data.solve_time_s)]
     rel = str(bag.relative_to(base)) if base is not None and bag.is_relative_to(base) else str(bag)
@@ -122,7 +122,7 @@ def metrics_document(entries: Sequence[tuple[str, dict[str, Any]]], *,
                      table2_scenario: str | None = None,
                      command: str | None = None) -> dict[str, Any]:
     """The ``metrics.json`` document for run entries ``[(run name, entry), ...]``."""
-    from heli_sim import paper
+    from heli_contract import paper
 
     runs = dict(entries)
     by_scenario: dict[str, list[dict[str, Any]]] = {}

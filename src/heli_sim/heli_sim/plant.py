@@ -10,14 +10,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from heli_sim import paper
+from heli_contract import paper
+from heli_contract.validation import (
+    FieldError,
+    as_float,
+    as_int,
+    as_pair,
+    as_vector,
+    refuse_unknown_fields,
+)
 from heli_sim.integrator import make_rk4_step
 from heli_sim.params import HeliParams
-from heli_sim.validation import as_float, as_int, as_pair, as_vector
 
 __all__ = ["DEFAULT_SUBSTEPS", "HeliPlant", "PlantConfig"]
 
@@ -29,6 +37,7 @@ FloatArray = NDArray[np.float64]
 DEFAULT_SUBSTEPS = 2
 
 
+@refuse_unknown_fields("PlantConfig")
 @dataclass(frozen=True)
 class PlantConfig:
     """Sampling, actuator and sensor configuration of :class:`HeliPlant`.
@@ -62,30 +71,37 @@ class PlantConfig:
         v_max = as_pair("v_max", self.v_max)
         for i, axis in enumerate(("V_mp", "V_my")):
             if v_max[i] < v_min[i]:
-                raise ValueError(
-                    f"v_max: {axis} upper limit {v_max[i]} V is below v_min {v_min[i]} V"
+                raise FieldError(
+                    "v_max", f"v_max: {axis} upper limit {v_max[i]} V is below v_min {v_min[i]} V",
+                    self.v_max,
                 )
         pitch_limits = None
         if self.pitch_limits is not None:
             pitch_limits = as_pair("pitch_limits", self.pitch_limits)
             if not pitch_limits[0] < pitch_limits[1]:
-                raise ValueError(
-                    f"pitch_limits: lower stop must be below upper stop, got {pitch_limits}"
+                raise FieldError(
+                    "pitch_limits",
+                    f"pitch_limits: lower stop must be below upper stop, got {pitch_limits}",
+                    self.pitch_limits,
                 )
         resolution = None
         if self.encoder_resolution is not None:
             resolution = as_pair("encoder_resolution", self.encoder_resolution)
             if not min(resolution) > 0.0:
-                raise ValueError(f"encoder_resolution: must be > 0 rad/count, got {resolution}")
+                raise FieldError("encoder_resolution",
+                                 f"encoder_resolution: must be > 0 rad/count, got {resolution}",
+                                 self.encoder_resolution)
         noise = None
         if self.noise_std is not None:
             noise = as_pair("noise_std", self.noise_std)
             if not min(noise) >= 0.0:
-                raise ValueError(f"noise_std: must be >= 0 rad, got {noise}")
+                raise FieldError("noise_std", f"noise_std: must be >= 0 rad, got {noise}",
+                                 self.noise_std)
         seed = self.seed
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int | np.integer)
                                  or seed < 0):
-            raise ValueError(f"seed: expected a non-negative integer or None, got {seed!r}")
+            raise FieldError("seed",
+                             f"seed: expected a non-negative integer or None, got {seed!r}", seed)
         substeps = as_int("substeps", self.substeps, minimum=1, strict=True)
         for name, value in (
             ("Ts", ts),
@@ -104,10 +120,11 @@ class PlantConfig:
         names = {f.name for f in fields(self)}
         for name in changes:
             if name not in names:
-                raise ValueError(f"{name}: unknown plant configuration field")
+                raise FieldError(name, f"{name}: unknown plant configuration field",
+                                 changes[name])
         values = {f.name: getattr(self, f.name) for f in fields(self)}
         values.update(changes)
-        return PlantConfig(**values)  # type: ignore[arg-type]
+        return PlantConfig(**values)
 
 
 class HeliPlant:
@@ -190,7 +207,8 @@ class HeliPlant:
             arr = as_vector("x0", x0, 4)
             lim = self._config.pitch_limits
             if lim is not None and not lim[0] <= arr[0] <= lim[1]:
-                raise ValueError(f"x0: pitch {arr[0]} rad is outside pitch_limits {lim}")
+                raise FieldError("x0", f"x0: pitch {arr[0]} rad is outside pitch_limits {lim}",
+                                 x0)
             x = (float(arr[0]), float(arr[1]), float(arr[2]), float(arr[3]))
         self._x = x
         self._k = 0
@@ -198,7 +216,10 @@ class HeliPlant:
 
     def saturate(self, v: ArrayLike) -> FloatArray:
         """``v`` clipped to ``[v_min, v_max]`` (does not step)."""
-        return np.clip(np.asarray(v, dtype=float), self._config.v_min, self._config.v_max)
+        clipped: FloatArray = np.clip(
+            np.asarray(v, dtype=float), self._config.v_min, self._config.v_max
+        )
+        return clipped
 
     def step(self, v: ArrayLike, tau: ArrayLike = (0.0, 0.0)) -> FloatArray:
         """Advance one sample with voltages ``v`` and disturbance torques ``tau`` held.
@@ -213,26 +234,28 @@ class HeliPlant:
         # Fast path on Python floats (``tolist`` is cheaper than unpacking numpy scalars);
         # anything but an array, list or tuple (a string unpacks too) goes through
         # ``as_vector``, which converts what it accepts and names what it refuses.
-        if type(v) is np.ndarray:
-            v = v.tolist()
-        elif type(v) is not tuple and type(v) is not list:
-            v = as_vector("v", v, 2).tolist()
-        if type(tau) is np.ndarray:
-            tau = tau.tolist()
-        elif type(tau) is not tuple and type(tau) is not list:
-            tau = as_vector("tau", tau, 2).tolist()
+        volts: Any = v
+        torques: Any = tau
+        if type(volts) is np.ndarray:
+            volts = volts.tolist()
+        elif type(volts) is not tuple and type(volts) is not list:
+            volts = as_vector("v", volts, 2).tolist()
+        if type(torques) is np.ndarray:
+            torques = torques.tolist()
+        elif type(torques) is not tuple and type(torques) is not list:
+            torques = as_vector("tau", torques, 2).tolist()
         try:
-            v0, v1 = v  # type: ignore[misc]
-            t0, t1 = tau  # type: ignore[misc]
+            v0, v1 = volts
+            t0, t1 = torques
             v0 = float(v0)
             v1 = float(v1)
             t0 = float(t0)
             t1 = float(t1)
         except (TypeError, ValueError):
-            self._check_inputs(v, tau)
+            self._check_inputs(volts, torques)
             raise
         if not (math.isfinite(v0 + v1) and math.isfinite(t0 + t1)):
-            self._check_inputs(v, tau)
+            self._check_inputs(volts, torques)
         # Saturation (NaN-free here).
         v0 = self._vmin0 if v0 < self._vmin0 else self._vmax0 if v0 > self._vmax0 else v0
         v1 = self._vmin1 if v1 < self._vmin1 else self._vmax1 if v1 > self._vmax1 else v1
