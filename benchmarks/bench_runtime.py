@@ -245,7 +245,8 @@ def run_raw(mode: str, count: int, rate: float, env: dict[str, str],
 
 def codec_cost(n: int = 5000) -> dict[str, float]:
     """Microseconds per JointState: build + serialise, and deserialise."""
-    from node_runtime.embedded.messages import deserialize, get_message, serialize
+    from node_runtime.embedded.messages import get_message
+    from node_runtime.embedded.serialization import deserialize, serialize
 
     JointState = get_message("sensor_msgs/msg/JointState")
     t = time.perf_counter()

@@ -14,14 +14,16 @@ semantics for the subset nodes use. ``NODE_RUNTIME=auto|rclpy|embedded`` chooses
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .selection import choose_runtime, log_choice_once
 
 #: "rclpy" or "embedded": the runtime this process uses.
 RUNTIME = choose_runtime()
 
-if RUNTIME == "rclpy":
+if TYPE_CHECKING:  # checked against the embedded runtime, whose names are rclpy's
+    from . import embedded_binding as _backend
+elif RUNTIME == "rclpy":
     from . import rclpy_binding as _backend
 else:
     from . import embedded_binding as _backend

@@ -358,17 +358,18 @@ def _get_values(cli: _Cli, node: str, names: list[str], timeout: float) -> list[
 
 def cmd_param_get(cli: _Cli, args: argparse.Namespace) -> int:
     from .embedded.parameters import parameter_value_to_python
+    from .embedded_binding import ParameterType
 
     node = _node_fqn(args.node_name)
     try:
         values = _get_values(cli, node, [args.parameter_name], args.timeout)
     except (LookupError, TimeoutError, RuntimeError) as exc:
         return _fail(str(exc))
-    if not values or values[0].type == 0:
+    if not values or values[0].type == ParameterType.PARAMETER_NOT_SET:
         return _fail("Parameter not set.")
     value = values[0]
     python = parameter_value_to_python(value)
-    if value.type == 5:
+    if value.type == ParameterType.PARAMETER_BYTE_ARRAY:
         python = [b[0] for b in python]
     if args.hide_type:
         print(python)
@@ -403,6 +404,7 @@ def cmd_param_set(cli: _Cli, args: argparse.Namespace) -> int:
 
 def cmd_param_dump(cli: _Cli, args: argparse.Namespace) -> int:
     from .embedded.parameters import parameter_value_to_python
+    from .embedded_binding import ParameterType
 
     node = _node_fqn(args.node_name)
     try:
@@ -413,7 +415,7 @@ def cmd_param_dump(cli: _Cli, args: argparse.Namespace) -> int:
     params: dict[str, Any] = {}
     for name, value in zip(names, values, strict=False):
         python = parameter_value_to_python(value)
-        if value.type == 5:
+        if value.type == ParameterType.PARAMETER_BYTE_ARRAY:
             python = [b[0] for b in python]
         level = params
         *parents, leaf = name.split(".")

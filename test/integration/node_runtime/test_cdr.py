@@ -11,16 +11,15 @@ import numpy as np
 import pytest
 
 from node_runtime.embedded import cdr
-from node_runtime.embedded.messages import (
-    BoolList,
-    NumericSequence,
+from node_runtime.embedded.fields import BoolList, NumericSequence
+from node_runtime.embedded.messages import get_message
+from node_runtime.embedded.serialization import (
     deserialize,
     deserialize_rosbags,
-    get_message,
     serialize,
     serialize_rosbags,
-    typestore,
 )
+from node_runtime.typestore import typestore
 
 _INT = {"int8": 8, "int16": 16, "int32": 32, "int64": 64}
 _UINT = {"uint8": 8, "uint16": 16, "uint32": 32, "uint64": 64}
@@ -143,7 +142,7 @@ def test_big_endian_payloads_go_through_rosbags() -> None:
 def test_an_array_grown_in_place_is_refused_not_truncated() -> None:
     Ping = get_message("diagnostic_msgs/msg/KeyValue")  # no fixed arrays: use a registered
     assert serialize(Ping(key="k", value="v")) == serialize_rosbags(Ping(key="k", value="v"))
-    from node_runtime.embedded.messages import register_message_definition
+    from node_runtime.typestore import register_message_definition
 
     register_message_definition("test_cdr/msg/Flags", "bool[3] flags\nstring[2] names\n")
     Flags = get_message("test_cdr/msg/Flags")

@@ -9,14 +9,11 @@ import copy
 import numpy as np
 import pytest
 
-from node_runtime.embedded.messages import (
-    FieldValueError,
-    deserialize,
-    get_message,
-    get_service,
+from node_runtime.embedded.messages import FieldValueError, get_message, get_service
+from node_runtime.embedded.serialization import deserialize, serialize
+from node_runtime.typestore import (
     register_message_definition,
     register_service_definition,
-    serialize,
     type_hash,
     typestore,
 )

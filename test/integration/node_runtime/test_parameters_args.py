@@ -300,17 +300,12 @@ def test_parameter_services_list_describe_types(context, spin) -> None:
 
 
 def test_list_parameters_follows_rclpys_prefix_rule(context) -> None:
-    from node_runtime.embedded.messages import get_service
-
-    ListParameters = get_service("rcl_interfaces/srv/ListParameters")
     node = Node("listed", context=context, start_parameter_services=False)
     for name in ("ctrl.gain", "ctrl.inner.k", "ctrl_extra"):
         node.declare_parameter(name, 1)
 
     def names(prefixes, depth):
-        response = node._srv_list(ListParameters.Request(prefixes=prefixes, depth=depth),
-                                  ListParameters.Response())
-        return list(response.result.names)
+        return list(node.list_parameters(prefixes, depth).names)
 
     # a prefix selects itself and the names below it ('ctrl.'), not 'ctrl_extra'
     assert names(["ctrl"], 0) == ["ctrl.gain", "ctrl.inner.k"]

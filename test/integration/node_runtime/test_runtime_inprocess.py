@@ -19,9 +19,9 @@ from node_runtime.embedded import (
     SingleThreadedExecutor,
     Time,
 )
-from node_runtime.embedded import endpoints as endpoints_module
-from node_runtime.embedded.executor import Timer
+from node_runtime.embedded import endpoint as endpoint_module
 from node_runtime.embedded.messages import get_message, get_service
+from node_runtime.embedded.timer import Timer
 
 String = get_message("std_msgs/msg/String")
 ClockMsg = get_message("rosgraph_msgs/msg/Clock")
@@ -116,7 +116,7 @@ def test_malformed_and_oversized_payloads_are_counted_and_dropped(context, spin,
     raw = context.session.declare_publisher(sub.keyexpr)
     raw.put(b"\x00\x01\x00\x00\xff\xff\xff\x7fnot a string")   # absurd length
     raw.put(b"garbage")                                        # no CDR header
-    monkeypatch.setattr(endpoints_module, "MAX_PAYLOAD_BYTES", 64)
+    monkeypatch.setattr(endpoint_module, "MAX_PAYLOAD_BYTES", 64)
     raw.put(bytes(65))
     pub.publish(String(data="after"))
     assert spin(executor, lambda: got == ["after"], 3.0)
@@ -210,14 +210,14 @@ def test_timer_schedule_follows_rcl() -> None:
     from node_runtime.embedded.clock import ROSClock
 
     clock = ROSClock()
-    clock._set_ros_time_is_active(True)
+    clock.ros_time_is_active = True
     clock.set_ros_time_override(Time(seconds=10))
 
     class FakeNode:
-        def __init__(self):
-            self._timers = set()
+        def wake(self, entity=None):
+            pass
 
-        def _wake(self):
+        def forget_entity(self, entity):
             pass
 
     timer = Timer(lambda: None, 100_000_000, clock, FakeNode())

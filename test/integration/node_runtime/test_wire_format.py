@@ -22,7 +22,7 @@ from node_runtime.embedded.liveliness import (
     mangle,
     names_and_types,
 )
-from node_runtime.embedded.messages import get_message, get_service, type_hash
+from node_runtime.embedded.messages import get_message, get_service
 from node_runtime.embedded.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -32,6 +32,7 @@ from node_runtime.embedded.qos import (
     qos_profile_services_default,
     qos_to_keyexpr,
 )
+from node_runtime.typestore import type_hash
 
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
 ADD_TWO_INTS_HASH = "RIHS01_e118de6bf5eeb66a2491b5bda11202e7b68f198d6f67922cf30364858239c81a"
@@ -276,7 +277,7 @@ def test_service_reply_echoes_sequence_number_and_client_gid(context) -> None:
                                   lambda req, res: (setattr(res, "sum", req.a + req.b), res)[1])
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    from node_runtime.embedded.messages import deserialize, serialize
+    from node_runtime.embedded.serialization import deserialize, serialize
 
     client_gid = bytes(range(100, 116))
     replies: list[tuple[bytes, bytes]] = []

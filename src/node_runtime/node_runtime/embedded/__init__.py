@@ -1,10 +1,20 @@
 """The embedded runtime: rclpy's API for nodes, on Zenoh with rmw_zenoh's wire protocol.
 
-Module map: :mod:`.messages` (message classes, CDR, type hashes), :mod:`.qos`,
-:mod:`.keyexpr`, :mod:`.liveliness`, :mod:`.attachment` (wire format), :mod:`.session`
-(Zenoh configuration), :mod:`.context` (session, graph cache, signals), :mod:`.executor`,
-:mod:`.endpoints` (publishers, subscriptions, services, clients), :mod:`.node`,
-:mod:`.parameters`, :mod:`.clock`, :mod:`.args`, :mod:`.names`, :mod:`.logger`.
+Module map, by concern (entities one module each, as in rclpy):
+
+* messages: :mod:`.messages` (message and service classes), :mod:`.fields` (field
+  defaults and checks), :mod:`.serialization` and :mod:`.cdr` (CDR); the type store itself
+  is :mod:`node_runtime.typestore`;
+* wire format: :mod:`.keyexpr`, :mod:`.liveliness`, :mod:`.attachment`, :mod:`.qos`;
+* middleware: :mod:`.session` (Zenoh configuration), :mod:`.context` (session, graph
+  cache, signals);
+* entities: :mod:`.node`, :mod:`.endpoint` (what endpoints share), :mod:`.publisher`,
+  :mod:`.subscription`, :mod:`.service`, :mod:`.client`, :mod:`.timer`;
+* running them: :mod:`.executor`, :mod:`.task` (futures);
+* parameters: :mod:`.parameters` (values, descriptor checks, files),
+  :mod:`.parameter_service`;
+* the rest: :mod:`.clock`, :mod:`.args`, :mod:`.names`, :mod:`.logger`,
+  :mod:`.exceptions`.
 """
 
 from __future__ import annotations
@@ -23,7 +33,7 @@ from .exceptions import (
     ParameterNotDeclaredException,
     ParameterUninitializedException,
 )
-from .executor import Future, SingleThreadedExecutor, Timer
+from .executor import SingleThreadedExecutor
 from .logger import LoggingSeverity, RcutilsLogger, get_logger
 from .node import Node
 from .parameters import Parameter
@@ -39,6 +49,8 @@ from .qos import (
     qos_profile_services_default,
     qos_profile_system_default,
 )
+from .task import Future
+from .timer import Timer
 
 __all__ = [
     "Clock", "ClockType", "Context", "DurabilityPolicy", "Duration",
@@ -98,7 +110,8 @@ def get_global_executor() -> SingleThreadedExecutor:
     return _global_executor
 
 
-def _executor_for(node: Node | None, executor: Any) -> Any:
+def _executor_for(node: Node | None,
+                  executor: SingleThreadedExecutor | None) -> SingleThreadedExecutor:
     ex = executor or get_global_executor()
     if node is not None:
         ex.add_node(node)
@@ -125,7 +138,8 @@ def spin_once(node: Node | None = None, *, executor: SingleThreadedExecutor | No
             ex.remove_node(node)
 
 
-def spin_until_future_complete(node: Node | None, future: Future, executor: Any = None,
+def spin_until_future_complete(node: Node | None, future: Future,
+                               executor: SingleThreadedExecutor | None = None,
                                timeout_sec: float | None = None) -> None:
     ex = _executor_for(node, executor)
     try:

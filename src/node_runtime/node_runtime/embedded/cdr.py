@@ -28,9 +28,12 @@ from __future__ import annotations
 import struct
 import sys
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 __all__ = ["CdrError", "codecs", "source"]
 
@@ -86,7 +89,7 @@ class _Generator:
     """Writes the source of one type's encoder and decoder (and of the per-type helpers for
     message elements of sequences and arrays, each generated once)."""
 
-    def __init__(self, store: Any, classes: Callable[[str], type], numeric_sequence: type,
+    def __init__(self, store: Typestore, classes: Callable[[str], type], numeric_sequence: type,
                  bool_list: type) -> None:
         self.store = store
         self.classes = classes
@@ -466,7 +469,7 @@ class _Generator:
         return "\n".join(enc), "\n".join(dec)
 
 
-def codecs(type_name: str, store: Any, classes: Callable[[str], type],
+def codecs(type_name: str, store: Typestore, classes: Callable[[str], type],
            numeric_sequence: type, bool_list: type) -> tuple[Callable[[Any], bytes],
                                                              Callable[[Any], Any], str]:
     """(encode(msg) -> bytes, decode_le(bytes) -> msg, source) for ``type_name``.
@@ -486,7 +489,7 @@ def codecs(type_name: str, store: Any, classes: Callable[[str], type],
     return env["encode"], env["decode_le"], text
 
 
-def source(type_name: str, store: Any, classes: Callable[[str], type],
+def source(type_name: str, store: Typestore, classes: Callable[[str], type],
            numeric_sequence: type, bool_list: type) -> str:
     """The generated Python source of ``type_name``'s codecs (for reading and debugging)."""
     return codecs(type_name, store, classes, numeric_sequence, bool_list)[2]

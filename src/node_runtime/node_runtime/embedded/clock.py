@@ -13,7 +13,10 @@ import time as _time
 from collections.abc import Callable
 from enum import IntEnum
 from functools import total_ordering
-from typing import Any
+from typing import TYPE_CHECKING, Any, overload
+
+if TYPE_CHECKING:
+    from .messages import Message
 
 __all__ = ["Clock", "ClockType", "Duration", "ROSClock", "Time"]
 
@@ -48,7 +51,7 @@ class Duration:
     def nanoseconds(self) -> int:
         return self._ns
 
-    def to_msg(self) -> Any:
+    def to_msg(self) -> Message:
         """builtin_interfaces/msg/Duration (sec, nanosec with nanosec in [0, 1e9))."""
         from .messages import get_message
 
@@ -56,7 +59,7 @@ class Duration:
         return get_message("builtin_interfaces/msg/Duration")(sec=int(sec), nanosec=int(nsec))
 
     @classmethod
-    def from_msg(cls, msg: Any) -> Duration:
+    def from_msg(cls, msg: Message) -> Duration:
         return cls(seconds=msg.sec, nanoseconds=msg.nanosec)
 
     def __eq__(self, other: object) -> bool:
@@ -117,7 +120,7 @@ class Time:
         sec, nsec = divmod(self._ns, _NS)
         return int(sec), int(nsec)
 
-    def to_msg(self) -> Any:
+    def to_msg(self) -> Message:
         """builtin_interfaces/msg/Time."""
         from .messages import get_message
 
@@ -125,7 +128,7 @@ class Time:
         return get_message("builtin_interfaces/msg/Time")(sec=int(sec), nanosec=int(nsec))
 
     @classmethod
-    def from_msg(cls, msg: Any, clock_type: ClockType = ClockType.ROS_TIME) -> Time:
+    def from_msg(cls, msg: Message, clock_type: ClockType = ClockType.ROS_TIME) -> Time:
         return cls(seconds=msg.sec, nanoseconds=msg.nanosec, clock_type=clock_type)
 
     def _check(self, other: Time) -> None:
@@ -153,6 +156,12 @@ class Time:
         return Time(nanoseconds=self._ns + other.nanoseconds, clock_type=self._clock_type)
 
     __radd__ = __add__
+
+    @overload
+    def __sub__(self, other: Time) -> Duration: ...
+
+    @overload
+    def __sub__(self, other: Duration) -> Time: ...
 
     def __sub__(self, other: Time | Duration) -> Any:
         if isinstance(other, Time):
@@ -184,10 +193,10 @@ class Clock:
         return self._clock_type
 
     def now(self) -> Time:
-        return Time(nanoseconds=self._now_ns(), clock_type=self._clock_type)
+        return Time(nanoseconds=self.now_ns(), clock_type=self._clock_type)
 
-    def _now_ns(self) -> int:
-        """The current time in integer nanoseconds (no Time object: timers poll this)."""
+    def now_ns(self) -> int:
+        """``now()`` as integer nanoseconds, without building a ``Time`` (timers poll it)."""
         if self._clock_type == ClockType.STEADY_TIME:
             return _time.monotonic_ns()
         return _time.time_ns()
@@ -220,9 +229,11 @@ class ROSClock(Clock):
 
     @property
     def ros_time_is_active(self) -> bool:
+        """True while the clock reads the override (``use_sim_time``); settable."""
         return self._ros_time_is_active
 
-    def _set_ros_time_is_active(self, enabled: bool) -> None:
+    @ros_time_is_active.setter
+    def ros_time_is_active(self, enabled: bool) -> None:
         self._ros_time_is_active = bool(enabled)
         self._notify()
 
@@ -230,13 +241,16 @@ class ROSClock(Clock):
         self._override_ns = time.nanoseconds
         self._notify()
 
-    def _now_ns(self) -> int:
+    def now_ns(self) -> int:
         return self._override_ns if self._ros_time_is_active else _time.time_ns()
 
-    def _add_change_callback(self, callback: Callable[[], None]) -> None:
+    def add_change_callback(self, callback: Callable[[], None]) -> None:
+        """Call ``callback()`` whenever the time source changes the clock (a new override or
+        sim time switched on/off); what wakes timers under sim time. rclpy's nearest is
+        ``create_jump_callback``, which filters by jump size."""
         self._jump_callbacks.append(callback)
 
-    def _remove_change_callback(self, callback: Callable[[], None]) -> None:
+    def remove_change_callback(self, callback: Callable[[], None]) -> None:
         """Forget ``callback`` (every time it was added); unknown callbacks are ignored."""
         self._jump_callbacks[:] = [c for c in self._jump_callbacks if c != callback]
 

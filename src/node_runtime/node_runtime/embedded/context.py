@@ -18,13 +18,17 @@ import threading
 import time
 import weakref
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from .args import RosArgs, parse_ros_args
 from .exceptions import NotInitializedException
 from .liveliness import EntityKind, Token, subscription_keyexpr
 from .logger import get_logger, set_default_level, set_logger_level
 from .session import domain_id_from_env, session_config
+
+if TYPE_CHECKING:
+    from .executor import SingleThreadedExecutor
+    from .node import Node
 
 __all__ = ["Context", "GraphCache", "default_context"]
 
@@ -81,8 +85,8 @@ class Context:
         self._ok = False
         self._shutdown_reason: str | None = None
         self._next_id = 0
-        self._nodes: weakref.WeakSet[Any] = weakref.WeakSet()
-        self._executors: weakref.WeakSet[Any] = weakref.WeakSet()
+        self._nodes: weakref.WeakSet[Node] = weakref.WeakSet()
+        self._executors: weakref.WeakSet[SingleThreadedExecutor] = weakref.WeakSet()
         self._on_shutdown: list[Callable[[], None]] = []
         self._graph_sub: Any = None
         self.graph = GraphCache()
@@ -157,14 +161,22 @@ class Context:
             self._next_id += 1
             return value
 
-    def _add_node(self, node: Any) -> None:
+    def track_node(self, node: Node) -> None:
+        """Destroy ``node`` at shutdown (rclpy's name; a node calls it when created)."""
         self._nodes.add(node)
 
-    def _remove_node(self, node: Any) -> None:
+    def untrack_node(self, node: Node) -> None:
+        """Stop tracking a node destroyed before the context (rclpy's name)."""
         self._nodes.discard(node)
 
-    def _add_executor(self, executor: Any) -> None:
+    def track_executor(self, executor: SingleThreadedExecutor) -> None:
+        """Wake ``executor`` on a shutdown request or at shutdown (it calls this when made)."""
         self._executors.add(executor)
+
+    @property
+    def executors(self) -> list[SingleThreadedExecutor]:
+        """The executors of this context still alive."""
+        return list(self._executors)
 
     def on_shutdown(self, callback: Callable[[], None]) -> None:
         self._on_shutdown.append(callback)
@@ -251,7 +263,7 @@ def _install_signal_handlers(context: Context) -> None:
         contexts = list(_signal_contexts)
         for ctx in contexts:
             ctx.request_shutdown("SIGTERM")
-        if not any(e.is_spinning for ctx in contexts for e in list(ctx._executors)):
+        if not any(e.is_spinning for ctx in contexts for e in ctx.executors):
             # Nobody will notice the request: shut down here and exit like SIGTERM would.
             for ctx in contexts:
                 ctx.try_shutdown()

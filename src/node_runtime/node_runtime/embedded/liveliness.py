@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Container, Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 
 from .keyexpr import ros_type_name
@@ -81,10 +81,11 @@ class Token:
                  str(self.entity_id), self.kind.value, mangle(self.enclave),
                  mangle(self.namespace), mangle(self.node_name)]
         if self.kind is not EntityKind.NODE:
-            if None in (self.topic, self.type_name, self.type_hash, self.qos):
+            topic, type_name, type_hash, qos = self.topic, self.type_name, self.type_hash, \
+                self.qos
+            if topic is None or type_name is None or type_hash is None or qos is None:
                 raise ValueError(f"{self.kind.value} token needs topic, type, hash and qos")
-            parts += [mangle(self.topic), mangle(self.type_name), mangle(self.type_hash),
-                      self.qos]
+            parts += [mangle(topic), mangle(type_name), mangle(type_hash), qos]
         return "/".join(parts)
 
     @property
@@ -109,18 +110,16 @@ class Token:
             raise ValueError(f"unknown entity kind {parts[5]!r} in {keyexpr!r}") from None
         if not (parts[1].isdigit() and parts[3].isdigit() and parts[4].isdigit()):
             raise ValueError(f"non-numeric domain or ids in {keyexpr!r}")
-        base = {
-            "domain_id": int(parts[1]), "zid": parts[2], "node_id": int(parts[3]),
-            "entity_id": int(parts[4]), "kind": kind, "enclave": demangle(parts[6]),
-            "namespace": demangle(parts[7]), "node_name": demangle(parts[8]),
-        }
+        node = cls(domain_id=int(parts[1]), zid=parts[2], node_id=int(parts[3]),
+                   entity_id=int(parts[4]), kind=kind, enclave=demangle(parts[6]),
+                   namespace=demangle(parts[7]), node_name=demangle(parts[8]))
         if kind is EntityKind.NODE:
-            return cls(**base)
+            return node
         if len(parts) < 13:
             raise ValueError(f"{kind.value} token without topic/type/hash/qos: {keyexpr!r}")
         qos_from_keyexpr(parts[12])  # validate
-        return cls(**base, topic=demangle(parts[9]), type_name=demangle(parts[10]),
-                   type_hash=demangle(parts[11]), qos=parts[12])
+        return replace(node, topic=demangle(parts[9]), type_name=demangle(parts[10]),
+                       type_hash=demangle(parts[11]), qos=parts[12])
 
     @classmethod
     def for_endpoint(cls, *, domain_id: int, zid: str, node_id: int, entity_id: int,
@@ -130,13 +129,19 @@ class Token:
         return cls(domain_id, zid, node_id, entity_id, kind, namespace, node_name, enclave,
                    topic, type_name, type_hash, qos_to_keyexpr(qos))
 
+    def for_entity(self, *, entity_id: int, kind: EntityKind, topic: str, type_name: str,
+                   type_hash: str, qos: QoSProfile) -> Token:
+        """The token of an endpoint of the node this (``NN``) token announces."""
+        return replace(self, entity_id=entity_id, kind=kind, topic=topic, type_name=type_name,
+                       type_hash=type_hash, qos=qos_to_keyexpr(qos))
+
 
 def names_and_types(tokens: Iterable[Token], kinds: Container[EntityKind]) -> dict[str, set[str]]:
     """Topic (or service) name -> the ROS type names of the endpoint tokens of ``kinds``; a
     type that is not a ROS 2 DDS type name is kept as the token spells it."""
     out: dict[str, set[str]] = {}
     for t in tokens:
-        if t.kind in kinds:
+        if t.kind in kinds and t.topic is not None and t.type_name is not None:
             try:
                 out.setdefault(t.topic, set()).add(ros_type_name(t.type_name))
             except ValueError:

@@ -13,10 +13,15 @@ import os
 import sys
 import threading
 import time
+from collections.abc import Callable
 from enum import IntEnum
 from typing import Any
 
-__all__ = ["LoggingSeverity", "RcutilsLogger", "get_logger", "set_logger_level"]
+__all__ = ["LogSink", "LoggingSeverity", "RcutilsLogger", "get_logger", "set_logger_level"]
+
+#: Where a node's logger also sends each record (its /rosout publisher):
+#: ``sink(severity, logger name, message, "file:line" of the caller)``.
+LogSink = Callable[[int, str, str, str], None]
 
 
 class LoggingSeverity(IntEnum):
@@ -78,9 +83,9 @@ def _emit(severity: LoggingSeverity, name: str, message: str) -> None:
 class RcutilsLogger:
     """A named logger (``rclpy.impl.rcutils_logger.RcutilsLogger``)."""
 
-    def __init__(self, name: str = "", sink: Any = None) -> None:
+    def __init__(self, name: str = "", sink: LogSink | None = None) -> None:
         self.name = name
-        self._sink = sink  # a node's /rosout publisher: sink(severity, name, message, caller)
+        self._sink = sink
 
     def get_child(self, name: str) -> RcutilsLogger:
         if not name:

@@ -1,8 +1,13 @@
 """``Node`` with rclpy's interface, on the embedded Zenoh runtime.
 
 A node announces itself with an ``NN`` liveliness token, declares ``use_sim_time``, offers
-the six standard parameter services under ``~/`` and publishes ``/parameter_events``,
-exactly the surface ``ros2 node``/``ros2 param`` (or our ``ros2z``) expect.
+the six standard parameter services under ``~/`` (:mod:`.parameter_service`) and publishes
+``/parameter_events``, exactly the surface ``ros2 node``/``ros2 param`` (or our ``ros2z``)
+expect.
+
+Besides rclpy's API a node offers its entities (:mod:`.endpoint`, :mod:`.timer`) and its
+executor a small protocol: ``liveliness_token``, ``wake``, ``has_executor``,
+``run_callback``, ``forget_entity``, ``attach_executor`` and ``detach_executor``.
 """
 
 from __future__ import annotations
@@ -11,11 +16,12 @@ import copy
 import threading
 import weakref
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from .client import Client
 from .clock import Clock, Duration, ROSClock, Time
 from .context import Context, default_context
-from .endpoints import Client, Publisher, Service, Subscription
+from .endpoint import Endpoint
 from .exceptions import (
     InvalidParameterTypeException,
     InvalidParameterValueException,
@@ -25,10 +31,10 @@ from .exceptions import (
     ParameterNotDeclaredException,
     ParameterUninitializedException,
 )
-from .executor import Timer, run_callback
+from .executor import Executable, run_callback
 from .liveliness import EntityKind, Token, names_and_types
 from .logger import RcutilsLogger
-from .messages import get_message, get_service
+from .messages import Message, ServiceType, get_message
 from .names import (
     apply_remaps,
     expand_topic_name,
@@ -37,28 +43,31 @@ from .names import (
     validate_namespace,
     validate_node_name,
 )
+from .parameter_service import ParameterService
 from .parameters import Parameter, check_descriptor
+from .publisher import Publisher
 from .qos import (
     DurabilityPolicy,
     QoSProfile,
     ReliabilityPolicy,
     as_profile,
     qos_profile_parameter_events,
-    qos_profile_parameters,
     qos_profile_services_default,
 )
+from .service import Service
+from .subscription import Subscription
+from .timer import Timer
+
+if TYPE_CHECKING:
+    from .executor import SingleThreadedExecutor
 
 __all__ = ["Node"]
 
 SEPARATOR = "."
 
 
-def _msg(name: str) -> Any:
+def _msg(name: str) -> type[Message]:
     return get_message(f"rcl_interfaces/msg/{name}")
-
-
-def _srv(name: str) -> Any:
-    return get_service(f"rcl_interfaces/srv/{name}")
 
 
 class Node:
@@ -107,11 +116,13 @@ class Node:
         self._namespace = namespace
         self._remaps = [r for src in sources for r in src.remaps]
         self._enclave = next((s.enclave for s in sources if s.enclave), "/")
+        self._rosout_pub: Publisher | None = None
+        self._in_rosout = False
         self._logger = RcutilsLogger(
             (namespace.strip("/").replace("/", ".") + "." if namespace != "/" else "")
-            + name)
+            + name, sink=self._publish_rosout if enable_rosout else None)
         self._lock = threading.RLock()
-        self._executor_ref: Any = None
+        self._executor_ref: weakref.ref[SingleThreadedExecutor] | None = None
         self._publishers: set[Publisher] = set()
         self._subscriptions: set[Subscription] = set()
         self._services: set[Service] = set()
@@ -131,7 +142,7 @@ class Node:
         for p in parameter_overrides or []:
             self._parameter_overrides[p.name] = p
         self._parameters: dict[str, Parameter] = {}
-        self._descriptors: dict[str, Any] = {}
+        self._descriptors: dict[str, Message] = {}
         self._allow_undeclared = allow_undeclared_parameters
         self._on_set_callbacks: list[Callable[[list[Parameter]], Any]] = []
         self._pre_set_callbacks: list[Callable[[list[Parameter]], list[Parameter]]] = []
@@ -144,13 +155,11 @@ class Node:
                                  self._enclave)
         self._token = self._context.session.liveliness().declare_token(
             self._token_info.keyexpr)
-        self._context._add_node(self)
+        self._context.track_node(self)
 
         self._clock = ROSClock()
-        self._clock._add_change_callback(self._wake)
+        self._clock.add_change_callback(self.wake)
         self._clock_sub: Subscription | None = None
-        self._rosout_pub: Publisher | None = None
-        self._in_rosout = False
         if enable_rosout:
             # rcl's rosout QoS (rcl_qos_profile_rosout_default): keep 1000, reliable,
             # transient local, lifespan 10 s.
@@ -158,8 +167,7 @@ class Node:
                 get_message("rcl_interfaces/msg/Log"), "/rosout",
                 QoSProfile(depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                            lifespan=Duration(seconds=10)))
-            self._logger._sink = self._publish_rosout
-        self._parameter_event_pub = self.create_publisher(
+        self._parameter_event_pub: Publisher | None = self.create_publisher(
             _msg("ParameterEvent"), "/parameter_events", qos_profile_parameter_events)
         use_sim_time = self.declare_parameter("use_sim_time", False).value
         self._set_sim_time(bool(use_sim_time))
@@ -167,8 +175,8 @@ class Node:
             for pname, p in self._parameter_overrides.items():
                 if pname not in self._parameters:
                     self.declare_parameter(pname, p.value)
-        if start_parameter_services:
-            self._start_parameter_services()
+        self._parameter_service = ParameterService(self) if start_parameter_services \
+            else None
 
     # -- identity -----------------------------------------------------------------------
     @property
@@ -195,6 +203,11 @@ class Node:
         return self._token_info.keyexpr
 
     @property
+    def liveliness_token(self) -> Token:
+        """The node's ``NN`` token; its endpoints' tokens extend it."""
+        return self._token_info
+
+    @property
     def publishers(self) -> list[Publisher]:
         return list(self._publishers)
 
@@ -214,40 +227,60 @@ class Node:
     def timers(self) -> list[Timer]:
         return list(self._timers)
 
-    # -- executor plumbing ---------------------------------------------------------------
-    def _attach_executor(self, executor: Any) -> None:
+    # -- the protocol of the node's entities and executor --------------------------------
+    @property
+    def executor(self) -> SingleThreadedExecutor | None:
+        """The executor spinning this node (``rclpy.node.Node.executor``), if any."""
+        ref = self._executor_ref
+        return ref() if ref is not None else None
+
+    def attach_executor(self, executor: SingleThreadedExecutor) -> None:
+        """The node side of ``executor.add_node(node)``: route wake-ups to it, and give it
+        what arrived before."""
         self._executor_ref = weakref.ref(executor)
-        for entity in [*self._subscriptions, *self._services, *self._clients]:
-            if getattr(entity, "_inbox", None):
-                for _ in range(len(entity._inbox)):
-                    executor.wake(entity)
+        entities: list[Executable] = [*self._subscriptions, *self._services, *self._clients]
+        for entity in entities:
+            for _ in range(entity.queued()):
+                executor.wake(entity)
         executor.wake()
 
-    def _detach_executor(self, executor: Any) -> None:
-        if self._executor_ref is not None and self._executor_ref() is executor:
+    def detach_executor(self, executor: SingleThreadedExecutor) -> None:
+        """The node side of ``executor.remove_node(node)`` (no-op for another executor)."""
+        if self.executor is executor:
             self._executor_ref = None
 
-    def _has_executor(self) -> bool:
-        return self._executor_ref is not None and self._executor_ref() is not None
+    def has_executor(self) -> bool:
+        return self.executor is not None
 
-    def _notify(self, entity: Any) -> None:
+    def wake(self, entity: Executable | None = None) -> None:
+        """Queue ``entity``'s turn on the node's executor (without one: a wake-up for the
+        timers); nothing when no executor spins the node. Safe from any thread."""
         ref = self._executor_ref
         executor = ref() if ref is not None else None
         if executor is not None:
             executor.wake(entity)
 
-    def _wake(self) -> None:
-        ref = self._executor_ref
-        executor = ref() if ref is not None else None
-        if executor is not None:
-            executor.wake()
+    def run_callback(self, callback: Callable[..., Any], args: tuple[Any, ...],
+                     what: str) -> tuple[bool, Any]:
+        """``(True, callback(*args))``, or ``(False, None)`` when it raised: logged with
+        its traceback and counted in :attr:`callback_errors`; the node lives on."""
+        return run_callback(self._logger, self._count_error, callback, args, what)
+
+    def forget_entity(self, entity: Endpoint | Timer) -> None:
+        """Drop a destroyed entity from the node's lists (its ``destroy`` calls this)."""
+        if isinstance(entity, Publisher):
+            self._publishers.discard(entity)
+        elif isinstance(entity, Subscription):
+            self._subscriptions.discard(entity)
+        elif isinstance(entity, Service):
+            self._services.discard(entity)
+        elif isinstance(entity, Client):
+            self._clients.discard(entity)
+        else:
+            self._timers.discard(entity)
 
     def _count_error(self) -> None:
         self.callback_errors += 1
-
-    def _run_callback(self, callback: Callable[..., Any], args: tuple,
-                      what: str) -> tuple[bool, Any]:
-        return run_callback(self._logger, self._count_error, callback, args, what)
 
     # -- names --------------------------------------------------------------------------
     def resolve_topic_name(self, topic: str, *, only_expand: bool = False) -> str:
@@ -265,7 +298,7 @@ class Node:
         if self._destroyed:
             raise RuntimeError(f"node {self.get_fully_qualified_name()} has been destroyed")
 
-    def create_publisher(self, msg_type: type, topic: str, qos_profile: QoSProfile | int,
+    def create_publisher(self, msg_type: type[Message], topic: str, qos_profile: QoSProfile | int,
                          *, callback_group: Any = None, event_callbacks: Any = None,
                          qos_overriding_options: Any = None,
                          publisher_class: Any = None) -> Publisher:
@@ -275,7 +308,8 @@ class Node:
         self._publishers.add(pub)
         return pub
 
-    def create_subscription(self, msg_type: type, topic: str, callback: Callable[[Any], Any],
+    def create_subscription(self, msg_type: type[Message], topic: str,
+                            callback: Callable[[Any], Any],
                             qos_profile: QoSProfile | int, *, callback_group: Any = None,
                             event_callbacks: Any = None, qos_overriding_options: Any = None,
                             raw: bool = False) -> Subscription:
@@ -285,7 +319,7 @@ class Node:
         self._subscriptions.add(sub)
         return sub
 
-    def create_service(self, srv_type: Any, srv_name: str,
+    def create_service(self, srv_type: type[ServiceType], srv_name: str,
                        callback: Callable[[Any, Any], Any], *,
                        qos_profile: QoSProfile = qos_profile_services_default,
                        callback_group: Any = None) -> Service:
@@ -295,7 +329,7 @@ class Node:
         self._services.add(srv)
         return srv
 
-    def create_client(self, srv_type: Any, srv_name: str, *,
+    def create_client(self, srv_type: type[ServiceType], srv_name: str, *,
                       qos_profile: QoSProfile = qos_profile_services_default,
                       callback_group: Any = None, timeout_sec: float | None = None) -> Client:
         self._check_alive()
@@ -316,10 +350,10 @@ class Node:
                       self, autostart=autostart)
         if (isinstance(clock, ROSClock) and clock is not self._clock
                 and clock not in self._other_clocks):
-            clock._add_change_callback(self._wake)  # once per clock, removed with the node
+            clock.add_change_callback(self.wake)  # once per clock, removed with the node
             self._other_clocks.add(clock)
         self._timers.add(timer)
-        self._wake()
+        self.wake()
         return timer
 
     def create_rate(self, frequency: float, clock: Clock | None = None) -> Any:
@@ -352,19 +386,19 @@ class Node:
             if self._destroyed:
                 return
             self._destroyed = True
-        for entity in [*self._publishers, *self._subscriptions, *self._services,
-                       *self._clients, *self._timers]:
+        entities: list[Endpoint | Timer] = [*self._publishers, *self._subscriptions,
+                                            *self._services, *self._clients, *self._timers]
+        for entity in entities:
             entity.destroy()
         for clock in self._other_clocks:
-            clock._remove_change_callback(self._wake)
+            clock.remove_change_callback(self.wake)
         self._other_clocks.clear()
         try:
             self._token.undeclare()
         except Exception:
             pass
-        self._context._remove_node(self)
-        ref = self._executor_ref
-        executor = ref() if ref is not None else None
+        self._context.untrack_node(self)
+        executor = self.executor
         if executor is not None:
             executor.remove_node(self)
 
@@ -405,11 +439,11 @@ class Node:
         elif not enabled and self._clock_sub is not None:
             self._clock_sub.destroy()
             self._clock_sub = None
-        self._clock._set_ros_time_is_active(enabled)
+        self._clock.ros_time_is_active = enabled
 
     def _publish_rosout(self, severity: int, name: str, message: str, caller: str) -> None:
         pub = self._rosout_pub
-        if pub is None or pub._destroyed or self._in_rosout:
+        if pub is None or pub.destroyed or self._in_rosout:
             return
         self._in_rosout = True  # a failure below logs, which must not recurse
         try:
@@ -423,26 +457,30 @@ class Node:
         finally:
             self._in_rosout = False
 
-    def _on_clock(self, msg: Any) -> None:
+    def _on_clock(self, msg: Message) -> None:
         self._clock.set_ros_time_override(Time.from_msg(msg.clock))
 
     # -- parameters ---------------------------------------------------------------------
-    def declare_parameter(self, name: str, value: Any = None, descriptor: Any = None,
+    def declare_parameter(self, name: str, value: Any = None,
+                          descriptor: Message | None = None,
                           ignore_override: bool = False) -> Parameter:
         return self.declare_parameters("", [(name, value, descriptor)], ignore_override)[0]
 
-    def declare_parameters(self, namespace: str, parameters: list[tuple],
+    def declare_parameters(self, namespace: str, parameters: list[tuple[Any, ...]],
                            ignore_override: bool = False) -> list[Parameter]:
         """Declare parameters ``(name[, value[, descriptor]])``; all or nothing.
 
         ``value`` may be a ``Parameter.Type`` (typed, no value yet). An override from the
         command line or a parameter file replaces the default and must have the declared
         type; descriptor constraints and on-set callbacks apply to the resulting value and
-        a refusal raises InvalidParameterValueException with the reason.
+        a refusal raises InvalidParameterValueException with the reason, naming the
+        parameter a descriptor refused (the first one when the on-set callbacks refused
+        the declaration as a whole).
         """
         self._check_alive()
+        not_set = _msg("ParameterType").PARAMETER_NOT_SET
         declared: list[Parameter] = []
-        descriptors: dict[str, Any] = {}
+        descriptors: dict[str, Message] = {}
         for entry in parameters:
             if not isinstance(entry, tuple) or not 1 <= len(entry) <= 3:
                 raise TypeError("each parameter must be a tuple (name[, value[, descriptor]])")
@@ -463,13 +501,13 @@ class Node:
                 store_type = Parameter.Type.NOT_SET
             else:
                 ptype = store_type = Parameter.Type.from_parameter_value(value)
-            if ptype is Parameter.Type.NOT_SET and desc.type == 0:
+            if ptype is Parameter.Type.NOT_SET and desc.type == not_set:
                 desc.dynamic_typing = True
             if not desc.dynamic_typing:
                 desc.type = ptype.value
             if not ignore_override and pname in self._parameter_overrides:
                 override = self._parameter_overrides[pname]
-                if not desc.dynamic_typing and desc.type != 0 and \
+                if not desc.dynamic_typing and desc.type != not_set and \
                         override.type_.value != desc.type:
                     raise InvalidParameterTypeException(
                         Parameter(pname, override.type_, override.value),
@@ -478,12 +516,10 @@ class Node:
             else:
                 declared.append(Parameter(pname, store_type, value))
             descriptors[pname] = desc
-        result = self._set_atomically(declared, descriptors=descriptors, declaring=True)
+        result, refused = self._set_atomically(declared, descriptors=descriptors,
+                                               declaring=True)
         if not result.successful:
-            # The parameter the reason names; the longest match, so that 'gain_max' is
-            # not taken for 'gain'. The first one when the reason names none.
-            named = [p for p in declared if p.name in result.reason]
-            bad = max(named, key=lambda p: len(p.name)) if named else declared[0]
+            bad = refused if refused is not None else declared[0]
             raise InvalidParameterValueException(bad.name, bad.value, result.reason)
         return [self._parameters[p.name] for p in declared]
 
@@ -518,28 +554,41 @@ class Node:
     def get_parameters(self, names: list[str]) -> list[Parameter]:
         return [self.get_parameter(n) for n in names]
 
+    def get_parameter_type(self, name: str) -> Parameter.Type:
+        """The type of a declared parameter (``NOT_SET`` for an undeclared one when
+        undeclared parameters are allowed, else ParameterNotDeclaredException)."""
+        if name in self._parameters:
+            return self._parameters[name].type_
+        if self._allow_undeclared:
+            return Parameter.Type.NOT_SET
+        raise ParameterNotDeclaredException(name)
+
+    def get_parameter_types(self, names: list[str]) -> list[Parameter.Type]:
+        return [self.get_parameter_type(n) for n in names]
+
     def get_parameters_by_prefix(self, prefix: str) -> dict[str, Parameter]:
         if prefix:
             prefix += SEPARATOR
         return {name[len(prefix):]: p for name, p in self._parameters.items()
                 if name.startswith(prefix)}
 
-    def describe_parameter(self, name: str) -> Any:
+    def describe_parameter(self, name: str) -> Message:
         if name not in self._descriptors:
             if self._allow_undeclared:
                 return _msg("ParameterDescriptor")(name=name)
             raise ParameterNotDeclaredException(name)
         return self._descriptors[name]
 
-    def describe_parameters(self, names: list[str]) -> list[Any]:
+    def describe_parameters(self, names: list[str]) -> list[Message]:
         return [self.describe_parameter(n) for n in names]
 
-    def set_descriptor(self, name: str, descriptor: Any,
-                       alternative_value: Any = None) -> Any:
+    def set_descriptor(self, name: str, descriptor: Message,
+                       alternative_value: Any = None) -> Message:
         if name not in self._parameters:
             raise ParameterNotDeclaredException(name)
         current = self._parameters[name]
-        if not descriptor.dynamic_typing and descriptor.type != 0 and \
+        not_set = _msg("ParameterType").PARAMETER_NOT_SET
+        if not descriptor.dynamic_typing and descriptor.type != not_set and \
                 descriptor.type != current.type_.value:
             raise InvalidParameterTypeException(current, Parameter.Type(descriptor.type))
         desc = copy.deepcopy(descriptor)
@@ -550,83 +599,126 @@ class Node:
         self._descriptors[name] = desc
         return current.get_parameter_value()
 
-    def set_parameters(self, parameter_list: list[Parameter]) -> list[Any]:
+    def set_parameters(self, parameter_list: list[Parameter]) -> list[Message]:
         """Set each parameter on its own (atomically per parameter); one result each."""
         for p in parameter_list:
             if p.name not in self._parameters and not self._allow_undeclared:
                 raise ParameterNotDeclaredException(p.name)
-        return [self._set_atomically([p]) for p in parameter_list]
+        return [self._set_atomically([p])[0] for p in parameter_list]
 
-    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> Any:
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> Message:
         for p in parameter_list:
             if p.name not in self._parameters and not self._allow_undeclared:
                 raise ParameterNotDeclaredException(p.name)
-        return self._set_atomically(list(parameter_list))
+        return self._set_atomically(list(parameter_list))[0]
+
+    def list_parameters(self, prefixes: list[str], depth: int) -> Message:
+        """rcl_interfaces/ListParametersResult of the parameters under ``prefixes`` (all when
+        none) with at most ``depth`` levels below them (0: recursive), sorted by name;
+        ``prefixes`` of the result lists their parents. TypeError/ValueError for arguments
+        of the wrong type or a negative depth, as in rclpy."""
+        if not isinstance(prefixes, list) or not all(isinstance(p, str) for p in prefixes):
+            raise TypeError("prefixes must be a list of str")
+        if not isinstance(depth, int) or isinstance(depth, bool):
+            raise TypeError("depth must be an int")
+        if depth < 0:
+            raise ValueError("depth must be >= 0")
+
+        def shallow(rest: str) -> bool:
+            return not depth or rest.count(SEPARATOR) < depth
+
+        names: list[str] = []
+        parents: list[str] = []
+        for name in sorted(self._parameters):
+            if not (shallow(name) if not prefixes else any(
+                    name == p or (name.startswith(p + SEPARATOR) and shallow(name[len(p) + 1:]))
+                    for p in prefixes)):
+                continue
+            names.append(name)
+            if SEPARATOR in name:
+                parent = name.rsplit(SEPARATOR, 1)[0]
+                if parent not in parents:
+                    parents.append(parent)
+        return _msg("ListParametersResult")(names=names, prefixes=parents)
 
     def add_on_set_parameters_callback(
-            self, callback: Callable[[list[Parameter]], Any]) -> Callable:
+            self, callback: Callable[[list[Parameter]], Any]
+    ) -> Callable[[list[Parameter]], Any]:
         """Register ``callback(params) -> SetParametersResult``; it can refuse a change."""
         self._on_set_callbacks.insert(0, callback)
         return callback
 
-    def remove_on_set_parameters_callback(self, callback: Callable) -> None:
+    def remove_on_set_parameters_callback(
+            self, callback: Callable[[list[Parameter]], Any]) -> None:
         self._on_set_callbacks.remove(callback)
 
     def add_pre_set_parameters_callback(
-            self, callback: Callable[[list[Parameter]], list[Parameter]]) -> Callable:
+            self, callback: Callable[[list[Parameter]], list[Parameter]]
+    ) -> Callable[[list[Parameter]], list[Parameter]]:
         self._pre_set_callbacks.insert(0, callback)
         return callback
 
-    def remove_pre_set_parameters_callback(self, callback: Callable) -> None:
+    def remove_pre_set_parameters_callback(
+            self, callback: Callable[[list[Parameter]], list[Parameter]]) -> None:
         self._pre_set_callbacks.remove(callback)
 
     def add_post_set_parameters_callback(
-            self, callback: Callable[[list[Parameter]], None]) -> Callable:
+            self, callback: Callable[[list[Parameter]], None]
+    ) -> Callable[[list[Parameter]], None]:
         self._post_set_callbacks.insert(0, callback)
         return callback
 
-    def remove_post_set_parameters_callback(self, callback: Callable) -> None:
+    def remove_post_set_parameters_callback(
+            self, callback: Callable[[list[Parameter]], None]) -> None:
         self._post_set_callbacks.remove(callback)
 
     def _set_atomically(self, parameters: list[Parameter], *,
-                        descriptors: dict[str, Any] | None = None,
-                        declaring: bool = False) -> Any:
-        """Validate everything, ask the callbacks, then apply all or nothing."""
+                        descriptors: dict[str, Message] | None = None,
+                        declaring: bool = False) -> tuple[Message, Parameter | None]:
+        """Validate everything, ask the callbacks, then apply all or nothing.
+
+        Returns the SetParametersResult and, for a refusal that concerns one parameter
+        (not declared, refused by its descriptor, or the only one the callbacks judged),
+        that parameter; else None.
+        """
         Result = _msg("SetParametersResult")
         with self._lock:
-            for cb in list(self._pre_set_callbacks):
-                ok, modified = self._run_callback(cb, (list(parameters),),
-                                                  what="pre-set parameters callback")
+            for pre_set in list(self._pre_set_callbacks):
+                ok, modified = self.run_callback(pre_set, (list(parameters),),
+                                                 what="pre-set parameters callback")
                 if not ok:
                     return Result(successful=False,
-                                  reason="a pre-set parameters callback raised")
+                                  reason="a pre-set parameters callback raised"), None
                 if modified is not None:
                     parameters = list(modified)
                     if not parameters:
                         return Result(successful=False, reason="parameter list cleared by "
-                                                               "a pre-set callback")
+                                                               "a pre-set callback"), None
             for p in parameters:
                 desc = (descriptors or {}).get(p.name) or self._descriptors.get(p.name)
                 if desc is None:
                     if not self._allow_undeclared:
                         return Result(successful=False,
-                                      reason=f"Parameter '{p.name}' is not declared")
+                                      reason=f"Parameter '{p.name}' is not declared"), p
                     continue
                 reason = check_descriptor(p, desc, declaring=declaring)
                 if reason is not None:
-                    return Result(successful=False, reason=reason)
-            for cb in list(self._on_set_callbacks):
-                ok, result = self._run_callback(cb, (list(parameters),),
-                                                what="on-set parameters callback")
+                    return Result(successful=False, reason=reason), p
+            judged = parameters[0] if len(parameters) == 1 else None
+            for on_set in list(self._on_set_callbacks):
+                ok, result = self.run_callback(on_set, (list(parameters),),
+                                               what="on-set parameters callback")
                 if not ok:
-                    return Result(successful=False,
-                                  reason="the on-set parameters callback raised an exception")
+                    return Result(successful=False, reason="the on-set parameters callback "
+                                  "raised an exception"), judged
                 if result is None or not hasattr(result, "successful"):
                     return Result(successful=False, reason="the on-set parameters callback "
-                                  "did not return a SetParametersResult")
+                                  "did not return a SetParametersResult"), judged
                 if not result.successful:
-                    return Result(successful=False, reason=result.reason)
-            new, changed, deleted = [], [], []
+                    return Result(successful=False, reason=result.reason), judged
+            new: list[Parameter] = []
+            changed: list[Parameter] = []
+            deleted: list[Parameter] = []
             for p in parameters:
                 if descriptors and p.name in descriptors:
                     self._descriptors[p.name] = descriptors[p.name]
@@ -644,14 +736,15 @@ class Node:
             if "use_sim_time" in (p.name for p in changed) and not declaring:
                 self._set_sim_time(bool(self._parameters["use_sim_time"].value))
         self._publish_event(new, changed, deleted)
-        for cb in list(self._post_set_callbacks):
-            self._run_callback(cb, (list(parameters),), what="post-set parameters callback")
-        return Result(successful=True, reason="")
+        for post_set in list(self._post_set_callbacks):
+            self.run_callback(post_set, (list(parameters),),
+                              what="post-set parameters callback")
+        return Result(successful=True, reason=""), None
 
     def _publish_event(self, new: list[Parameter], changed: list[Parameter],
                        deleted: list[Parameter]) -> None:
-        pub = getattr(self, "_parameter_event_pub", None)
-        if pub is None or pub._destroyed:
+        pub = getattr(self, "_parameter_event_pub", None)  # None while it is being made
+        if pub is None or pub.destroyed:
             return
         event = _msg("ParameterEvent")(
             stamp=self._clock.now().to_msg(), node=self.get_fully_qualified_name(),
@@ -662,113 +755,6 @@ class Node:
             pub.publish(event)
         except Exception as exc:
             self._logger.warning(f"could not publish a parameter event: {exc}")
-
-    # -- parameter services (rcl_interfaces) --------------------------------------------
-    def _start_parameter_services(self) -> None:
-        qos = qos_profile_parameters
-        self.create_service(_srv("GetParameters"), "~/get_parameters", self._srv_get,
-                            qos_profile=qos)
-        self.create_service(_srv("GetParameterTypes"), "~/get_parameter_types",
-                            self._srv_get_types, qos_profile=qos)
-        self.create_service(_srv("SetParameters"), "~/set_parameters", self._srv_set,
-                            qos_profile=qos)
-        self.create_service(_srv("SetParametersAtomically"), "~/set_parameters_atomically",
-                            self._srv_set_atomically, qos_profile=qos)
-        self.create_service(_srv("DescribeParameters"), "~/describe_parameters",
-                            self._srv_describe, qos_profile=qos)
-        self.create_service(_srv("ListParameters"), "~/list_parameters", self._srv_list,
-                            qos_profile=qos)
-
-    def _srv_get(self, request: Any, response: Any) -> Any:
-        values = []
-        for name in request.names:
-            if name not in self._parameters:
-                response.values = []  # rclpy: any undeclared name gives no values
-                return response
-            values.append(self._parameters[name].get_parameter_value())
-        response.values = values
-        return response
-
-    def _srv_get_types(self, request: Any, response: Any) -> Any:
-        types = []
-        for name in request.names:
-            if name not in self._parameters:
-                response.types = []
-                return response
-            types.append(self._parameters[name].type_.value)
-        response.types = types
-        return response
-
-    def _from_msgs(self, msgs: list[Any]) -> tuple[list[Parameter] | None, str]:
-        params = []
-        for m in msgs:
-            try:
-                params.append(Parameter.from_parameter_msg(m))
-            except (ValueError, TypeError) as exc:
-                return None, f"Parameter '{m.name}': {exc}"
-        return params, ""
-
-    def _srv_set(self, request: Any, response: Any) -> Any:
-        Result = _msg("SetParametersResult")
-        results = []
-        for m in request.parameters:
-            params, reason = self._from_msgs([m])
-            if params is None:
-                results.append(Result(successful=False, reason=reason))
-            elif m.name not in self._parameters and not self._allow_undeclared:
-                results.append(Result(successful=False,
-                                      reason=f"Parameter '{m.name}' is not declared"))
-            else:
-                results.append(self._set_atomically(params))
-        response.results = results
-        return response
-
-    def _srv_set_atomically(self, request: Any, response: Any) -> Any:
-        Result = _msg("SetParametersResult")
-        params, reason = self._from_msgs(list(request.parameters))
-        if params is None:
-            response.result = Result(successful=False, reason=reason)
-            return response
-        for p in params:
-            if p.name not in self._parameters and not self._allow_undeclared:
-                response.result = Result(successful=False,
-                                         reason=f"Parameter '{p.name}' is not declared")
-                return response
-        response.result = self._set_atomically(params)
-        return response
-
-    def _srv_describe(self, request: Any, response: Any) -> Any:
-        descriptors = []
-        for name in request.names:
-            if name not in self._descriptors:
-                response.descriptors = []
-                return response
-            descriptors.append(self._descriptors[name])
-        response.descriptors = descriptors
-        return response
-
-    def _srv_list(self, request: Any, response: Any) -> Any:
-        """rclpy's listing rule: names under the prefixes (all when none), with at most
-        ``depth`` levels below them (0 = recursive); ``prefixes`` lists their parents."""
-        prefixes = list(request.prefixes)
-        depth = int(request.depth)
-
-        def shallow(rest: str) -> bool:
-            return not depth or rest.count(SEPARATOR) < depth
-
-        names, found_prefixes = [], []
-        for name in sorted(self._parameters):
-            if not (shallow(name) if not prefixes else any(
-                    name == p or (name.startswith(p + SEPARATOR) and shallow(name[len(p) + 1:]))
-                    for p in prefixes)):
-                continue
-            names.append(name)
-            if SEPARATOR in name:
-                parent = name.rsplit(SEPARATOR, 1)[0]
-                if parent not in found_prefixes:
-                    found_prefixes.append(parent)
-        response.result = _msg("ListParametersResult")(names=names, prefixes=found_prefixes)
-        return response
 
     def __repr__(self) -> str:
         return f"Node({self.get_fully_qualified_name()!r})"

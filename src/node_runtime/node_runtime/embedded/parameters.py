@@ -17,7 +17,7 @@ from typing import Any
 
 import yaml
 
-from .messages import get_message
+from .messages import Message, get_message
 
 __all__ = [
     "Parameter",
@@ -29,7 +29,7 @@ __all__ = [
 ]
 
 
-def _msg(name: str) -> Any:
+def _msg(name: str) -> type[Message]:
     return get_message(f"rcl_interfaces/msg/{name}")
 
 
@@ -123,10 +123,10 @@ class Parameter:
     def value(self) -> Any:
         return self._value
 
-    def get_descriptor(self) -> Any:
+    def get_descriptor(self) -> Message:
         return _msg("ParameterDescriptor")(name=self._name, type=self._type_.value)
 
-    def get_parameter_value(self) -> Any:
+    def get_parameter_value(self) -> Message:
         """rcl_interfaces/msg/ParameterValue of this parameter."""
         T = Parameter.Type
         pv = _msg("ParameterValue")(type=self._type_.value)
@@ -151,11 +151,11 @@ class Parameter:
             pv.string_array_value = list(v)
         return pv
 
-    def to_parameter_msg(self) -> Any:
+    def to_parameter_msg(self) -> Message:
         return _msg("Parameter")(name=self._name, value=self.get_parameter_value())
 
     @classmethod
-    def from_parameter_msg(cls, msg: Any) -> Parameter:
+    def from_parameter_msg(cls, msg: Message) -> Parameter:
         return cls(msg.name, Parameter.Type(msg.value.type),
                    parameter_value_to_python(msg.value))
 
@@ -169,7 +169,7 @@ class Parameter:
     __hash__ = None  # type: ignore[assignment]
 
 
-def parameter_value_to_python(pv: Any) -> Any:
+def parameter_value_to_python(pv: Message) -> Any:
     """Python value of an rcl_interfaces/msg/ParameterValue (lists for arrays)."""
     T = Parameter.Type
     try:
@@ -194,7 +194,7 @@ def _close(a: float, b: float) -> bool:
     return math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
 
 
-def check_descriptor(parameter: Parameter, descriptor: Any, *,
+def check_descriptor(parameter: Parameter, descriptor: Message, *,
                      declaring: bool = False) -> str | None:
     """Why ``parameter`` violates ``descriptor``, or None when it is acceptable.
 
@@ -290,7 +290,8 @@ def match_node_key(key: str, node_fqn: str) -> bool:
     return re.fullmatch(regex, node_fqn) is not None
 
 
-def _flatten(prefix: str, mapping: dict, out: dict[str, Any], source: str) -> None:
+def _flatten(prefix: str, mapping: dict[Any, Any], out: dict[str, Any],
+             source: str) -> None:
     for k, v in mapping.items():
         name = f"{prefix}.{k}" if prefix else str(k)
         if isinstance(v, dict):

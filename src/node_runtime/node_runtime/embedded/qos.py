@@ -175,13 +175,14 @@ def qos_to_keyexpr(qos: QoSProfile) -> str:
     def comp(value: int, default: int) -> str:
         return "" if value == default else str(int(value))
 
+    depth = 0 if q.depth is None else q.depth  # never None after QoSProfile.__post_init__
     deadline = _duration_pair(q.deadline)
     lifespan = _duration_pair(q.lifespan)
     lease = _duration_pair(q.liveliness_lease_duration)
     return (
         f"{comp(q.reliability, ReliabilityPolicy.RELIABLE)}:"
         f"{comp(q.durability, DurabilityPolicy.VOLATILE)}:"
-        f"{comp(q.history, HistoryPolicy.KEEP_LAST)},{comp(q.depth, ZENOH_DEFAULT_DEPTH)}:"
+        f"{comp(q.history, HistoryPolicy.KEEP_LAST)},{comp(depth, ZENOH_DEFAULT_DEPTH)}:"
         f"{comp(deadline[0], inf[0])},{comp(deadline[1], inf[1])}:"
         f"{comp(lifespan[0], inf[0])},{comp(lifespan[1], inf[1])}:"
         f"{comp(q.liveliness, LivelinessPolicy.AUTOMATIC)},"
