@@ -16,15 +16,10 @@ class BagError(ValueError):
     """A bag that cannot be written or read as a run (the message says which and why)."""
 
 
-_TYPESTORE: Any = None
-
-
 def typestore() -> Any:
-    """The ROS 2 Jazzy type store of ``rosbags`` (created once)."""
-    global _TYPESTORE
-    if _TYPESTORE is None:
-        from rosbags.typesys import Stores, get_typestore
+    """The ROS 2 Jazzy type store the node runtime uses too (``node_runtime.typestore``:
+    rosbags' with ``char`` read as ``uint8``), so a bag's type hashes are the wire's."""
+    from node_runtime.typestore import typestore as shared
 
-        _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
-    return _TYPESTORE
+    return shared()
 
