@@ -251,6 +251,35 @@ def test_a_refused_declaration_names_the_refused_parameter(context) -> None:
     assert not node.has_parameter("gain") and not node.has_parameter("gain_max")
 
 
+def test_the_refused_parameter_comes_from_the_check_not_from_the_reason(context) -> None:
+    """The reason for refusing 'k' ("... out of range: ... is not in [...]") contains the
+    name of another parameter, 'range'; the refusal still names 'k'."""
+    node = Node("declaring_by_check", context=context, start_parameter_services=False)
+    with pytest.raises(InvalidParameterValueException) as info:
+        node.declare_parameters("", [
+            ("range", 1.0),
+            ("k", 20.0, Descriptor(
+                floating_point_range=[FloatRange(from_value=0.0, to_value=10.0)]))])
+    assert "range" in info.value.reason
+    assert info.value.parameter == "k" and info.value.value == 20.0
+    assert not node.has_parameter("range") and not node.has_parameter("k")
+
+
+def test_a_declaration_refused_by_a_callback_names_the_declared_parameter(context) -> None:
+    node = Node("declaring_by_callback", context=context, start_parameter_services=False)
+    node.add_on_set_parameters_callback(
+        lambda params: Result(successful=all(p.name != "mode" for p in params),
+                              reason="mode is fixed"))
+    with pytest.raises(InvalidParameterValueException) as info:
+        node.declare_parameter("mode", "selfish")
+    assert info.value.parameter == "mode" and info.value.value == "selfish"
+    assert info.value.reason == "mode is fixed"
+    with pytest.raises(InvalidParameterValueException) as info:
+        node.declare_parameters("", [("gain", 1.0), ("mode", "selfish")])
+    assert info.value.parameter == "gain"   # the callbacks judged the batch as a whole
+    assert not node.has_parameter("gain") and not node.has_parameter("mode")
+
+
 def test_override_of_the_wrong_type_is_refused(context) -> None:
     node = Node("typed", context=context, parameter_overrides=[Parameter("gain", value=1)])
     with pytest.raises(InvalidParameterTypeException, match="gain"):

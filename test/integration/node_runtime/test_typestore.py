@@ -104,3 +104,14 @@ def test_contract_types_have_no_char_so_their_hashes_are_rosbags_own(name: str) 
     from rosbags.typesys import Stores, get_typestore
 
     assert typestore().hash_rihs01(name) == get_typestore(Stores.ROS2_JAZZY).hash_rihs01(name)
+
+
+def test_the_type_store_needs_no_middleware() -> None:
+    code = ("import sys\n"
+            "from node_runtime.typestore import type_hash, typestore\n"
+            "typestore(); type_hash('std_msgs/msg/String')\n"
+            "print(sorted({m.split('.')[0] for m in sys.modules} & {'zenoh', 'rclpy'}))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=60, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
