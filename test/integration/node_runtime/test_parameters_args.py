@@ -240,29 +240,21 @@ def test_declare_set_refuse_and_events(context, spin) -> None:
                for e in events)
 
 
-def test_a_refused_declaration_names_the_refused_parameter(context) -> None:
-    node = Node("declaring", context=context, start_parameter_services=False)
+@pytest.mark.parametrize(("other", "refused"), [
+    ("gain", "gain_max"),  # the refused name contains the other one
+    ("range", "k"),        # the reason ("... out of range ...") contains the other name
+])
+def test_a_refused_declaration_names_the_refused_parameter(context, other: str,
+                                                           refused: str) -> None:
+    node = Node(f"declaring_{refused}", context=context, start_parameter_services=False)
     with pytest.raises(InvalidParameterValueException) as info:
         node.declare_parameters("", [
-            ("gain", 1.0),
-            ("gain_max", 20.0, Descriptor(
+            (other, 1.0),
+            (refused, 20.0, Descriptor(
                 floating_point_range=[FloatRange(from_value=0.0, to_value=10.0)]))])
-    assert info.value.parameter == "gain_max" and info.value.value == 20.0
-    assert not node.has_parameter("gain") and not node.has_parameter("gain_max")
-
-
-def test_the_refused_parameter_comes_from_the_check_not_from_the_reason(context) -> None:
-    """The reason for refusing 'k' ("... out of range: ... is not in [...]") contains the
-    name of another parameter, 'range'; the refusal still names 'k'."""
-    node = Node("declaring_by_check", context=context, start_parameter_services=False)
-    with pytest.raises(InvalidParameterValueException) as info:
-        node.declare_parameters("", [
-            ("range", 1.0),
-            ("k", 20.0, Descriptor(
-                floating_point_range=[FloatRange(from_value=0.0, to_value=10.0)]))])
-    assert "range" in info.value.reason
-    assert info.value.parameter == "k" and info.value.value == 20.0
-    assert not node.has_parameter("range") and not node.has_parameter("k")
+    assert other in info.value.reason   # so the reason's wording cannot tell them apart
+    assert info.value.parameter == refused and info.value.value == 20.0
+    assert not node.has_parameter(other) and not node.has_parameter(refused)
 
 
 def test_a_declaration_refused_by_a_callback_names_the_declared_parameter(context) -> None:

@@ -1,13 +1,11 @@
-"""CDR codecs generated from rosbags' Jazzy type store for the runtime's message classes.
+"""CDR codecs generated, per type, for the runtime's message classes.
 
-rosbags' own codecs (``Typestore.serialize_cdr`` / ``deserialize_cdr``) are general: a size
-pre-pass, one call per nested message, numpy for every sequence. Per message of the kind a
-control loop sends (a JointState of two joints) that is 15 us to serialise and 24 us to
-deserialise on the development machine, more than a whole Zenoh hop. This module writes,
-once per type and from the same field definitions (``Typestore.fielddefs``), a pair of
-Python functions specialised to our classes (:mod:`.messages`): nested messages inlined,
-each run of consecutive fixed-size fields packed or unpacked by one ``struct.Struct``, numeric
-sequences copied as ``array.array`` bytes, no numpy on the way.
+From the type store's field definitions (``Typestore.fielddefs``) this module writes, once
+per type, a pair of Python functions specialised to our classes (:mod:`.messages`):
+nested messages inlined, each run of consecutive fixed-size fields packed or unpacked by
+one ``struct.Struct``, numeric sequences copied as ``array.array`` bytes, no numpy on the
+way. (rosbags' general codecs, with a size pre-pass, one call per nested message and numpy
+for every sequence, stay as the reference: :mod:`.serialization`.)
 
 The encoding is plain CDR (XCDR1) little endian, as rosbags writes it: a 4-byte
 encapsulation header ``00 01 00 00``; every primitive aligned to its size (at most 8),
@@ -20,7 +18,7 @@ terminators, sequence counts that cannot fit, at most 3 trailing bytes), raising
 type of the store (``test/integration/node_runtime/test_cdr.py``).
 
 Big-endian payloads, and types with field kinds not handled here, go through rosbags
-(:mod:`.messages` falls back to it; :func:`codecs` raises ``NotImplementedError``).
+(:mod:`.serialization` falls back to it; :func:`codecs` raises ``NotImplementedError``).
 """
 
 from __future__ import annotations

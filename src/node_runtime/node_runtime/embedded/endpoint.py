@@ -114,6 +114,21 @@ class Endpoint:
         """The Zenoh publisher, subscriber, queryable or querier behind the endpoint."""
         raise NotImplementedError
 
+    def _receive(self, payload: Any) -> bool:
+        """Count an arriving sample, query or reply payload; False (dropped, and counted
+        as malformed or oversized) when the endpoint is destroyed, it has no payload or a
+        payload above :data:`MAX_PAYLOAD_BYTES`."""
+        if self._destroyed:
+            return False
+        self.stats.received += 1
+        if payload is None:
+            self.stats.dropped_malformed += 1
+            return False
+        if len(payload) > MAX_PAYLOAD_BYTES:
+            self.stats.dropped_oversized += 1
+            return False
+        return True
+
     def _declare_token(self) -> None:
         self._token = self._context.session.liveliness().declare_token(
             self._token_info.keyexpr)

@@ -152,24 +152,34 @@ def _install(name: str) -> None:
         _installed.add(name)
 
 
+def _converter(cache: dict[str, Callable[[Any], Any]], name: str,
+               build: Callable[[type[Message]], Callable[[Any], Any]]) -> Callable[[Any], Any]:
+    """The converter of type ``name`` in ``cache``, built (once) from its message class."""
+    fn = cache.get(name)
+    if fn is None:
+        with _lock:
+            fn = cache.get(name)
+            if fn is None:
+                fn = cache[name] = build(get_message(name))
+    return fn
+
+
 def _converter_to(name: str) -> Callable[[Any], Any]:
-    fn = _to_rb.get(name)
-    if fn is not None:
-        return fn
-    with _lock:
-        cls = get_message(name)
-        rb_cls: Any = typestore().types[name]  # a rosbags dataclass
-        parts = [(f.name, _to_part(f)) for f in cls.__msgfields__]
-        needs_dummy = "structure_needs_at_least_one_member" in rb_cls.__dataclass_fields__
+    """Our message -> rosbags' dataclass of type ``name``."""
+    return _converter(_to_rb, name, _build_converter_to)
 
-        def convert(msg: Any) -> Any:
-            kwargs = {n: conv(getattr(msg, "_" + n)) for n, conv in parts}
-            if needs_dummy:
-                kwargs["structure_needs_at_least_one_member"] = 0
-            return rb_cls(**kwargs)
 
-        _to_rb[name] = convert
-        return convert
+def _build_converter_to(cls: type[Message]) -> Callable[[Any], Any]:
+    rb_cls: Any = typestore().types[cls.__msgtype__]  # a rosbags dataclass
+    parts = [(f.name, _to_part(f)) for f in cls.__msgfields__]
+    needs_dummy = "structure_needs_at_least_one_member" in rb_cls.__dataclass_fields__
+
+    def convert(msg: Any) -> Any:
+        kwargs = {n: conv(getattr(msg, "_" + n)) for n, conv in parts}
+        if needs_dummy:
+            kwargs["structure_needs_at_least_one_member"] = 0
+        return rb_cls(**kwargs)
+    return convert
 
 
 def _to_part(f: Field) -> Callable[[Any], Any]:
@@ -197,22 +207,20 @@ def _to_part(f: Field) -> Callable[[Any], Any]:
 
 
 def _converter_from(name: str) -> Callable[[Any], Any]:
-    fn = _from_rb.get(name)
-    if fn is not None:
-        return fn
-    with _lock:
-        cls = get_message(name)
-        parts = [("_" + f.name, f.name, _from_part(f)) for f in cls.__msgfields__]
-        setattr_ = object.__setattr__
+    """rosbags' dataclass -> our message of type ``name``."""
+    return _converter(_from_rb, name, _build_converter_from)
 
-        def convert(rb: Any) -> Any:
-            msg = cls.__new__(cls)
-            for slot, fname, conv in parts:
-                setattr_(msg, slot, conv(getattr(rb, fname)))
-            return msg
 
-        _from_rb[name] = convert
-        return convert
+def _build_converter_from(cls: type[Message]) -> Callable[[Any], Any]:
+    parts = [("_" + f.name, f.name, _from_part(f)) for f in cls.__msgfields__]
+    setattr_ = object.__setattr__
+
+    def convert(rb: Any) -> Any:
+        msg = cls.__new__(cls)
+        for slot, fname, conv in parts:
+            setattr_(msg, slot, conv(getattr(rb, fname)))
+        return msg
+    return convert
 
 
 def _from_part(f: Field) -> Callable[[Any], Any]:

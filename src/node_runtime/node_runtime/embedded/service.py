@@ -14,7 +14,6 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from . import attachment as att
-from . import endpoint
 from .endpoint import Endpoint, callback_handler
 from .liveliness import EntityKind
 from .messages import ServiceType
@@ -59,11 +58,8 @@ class Service(Endpoint):
     def _on_query(self, query: Any) -> None:  # Zenoh thread
         if self._destroyed:
             return
-        self.stats.received += 1
         payload = query.payload
-        if payload is None or len(payload) > endpoint.MAX_PAYLOAD_BYTES:
-            self.stats.dropped_oversized += payload is not None
-            self.stats.dropped_malformed += payload is None
+        if not self._receive(payload):
             query.drop()
             return
         attachment = query.attachment

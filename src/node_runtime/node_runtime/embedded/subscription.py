@@ -14,7 +14,6 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from . import attachment as att
-from . import endpoint
 from .endpoint import Endpoint, callback_handler
 from .liveliness import EntityKind
 from .messages import Message
@@ -64,12 +63,8 @@ class Subscription(Endpoint):
         return self._name
 
     def _on_sample(self, sample: Any) -> None:  # Zenoh thread
-        if self._destroyed:
-            return
-        self.stats.received += 1
         payload = sample.payload
-        if len(payload) > endpoint.MAX_PAYLOAD_BYTES:
-            self.stats.dropped_oversized += 1
+        if not self._receive(payload):
             return
         # Wake the spinning thread now: its OS wake-up overlaps the decoding below (it
         # cannot run Python before this callback returns anyway, the GIL is ours).

@@ -40,10 +40,6 @@ class Timer:
         return self._clock
 
     @property
-    def node(self) -> Node:
-        return self._node
-
-    @property
     def timer_period_ns(self) -> int:
         return self._period_ns
 
