@@ -335,6 +335,21 @@ def test_list_parameters_follows_rclpys_prefix_rule(context) -> None:
     assert names([], 1) == ["ctrl_extra", "use_sim_time"]
 
 
+def test_parameter_types_and_listing_check_their_arguments(context) -> None:
+    node = Node("typed_listing", context=context, start_parameter_services=False)
+    node.declare_parameter("gain", 1.0)
+    assert node.get_parameter_types(["gain", "use_sim_time"]) == [Parameter.Type.DOUBLE,
+                                                                  Parameter.Type.BOOL]
+    with pytest.raises(ParameterNotDeclaredException):
+        node.get_parameter_types(["nope"])
+    with pytest.raises(TypeError, match="prefixes"):
+        node.list_parameters("gain", 0)
+    with pytest.raises(TypeError, match="depth"):
+        node.list_parameters([], 1.0)
+    with pytest.raises(ValueError, match="depth"):
+        node.list_parameters([], -1)
+
+
 def test_the_shipped_demo_parameter_file_matches_the_demo_nodes(repo_root: Path) -> None:
     entries = dict(load_parameter_file(repo_root / "src/node_runtime/config/demo.yaml"))
     assert entries["/talker"] == {"period": 0.5}
