@@ -240,15 +240,36 @@ def test_declare_set_refuse_and_events(context, spin) -> None:
                for e in events)
 
 
-def test_a_refused_declaration_names_the_refused_parameter(context) -> None:
-    node = Node("declaring", context=context, start_parameter_services=False)
+@pytest.mark.parametrize(("other", "refused"), [
+    ("gain", "gain_max"),  # the refused name contains the other one
+    ("range", "k"),        # the reason ("... out of range ...") contains the other name
+])
+def test_a_refused_declaration_names_the_refused_parameter(context, other: str,
+                                                           refused: str) -> None:
+    node = Node(f"declaring_{refused}", context=context, start_parameter_services=False)
     with pytest.raises(InvalidParameterValueException) as info:
         node.declare_parameters("", [
-            ("gain", 1.0),
-            ("gain_max", 20.0, Descriptor(
+            (other, 1.0),
+            (refused, 20.0, Descriptor(
                 floating_point_range=[FloatRange(from_value=0.0, to_value=10.0)]))])
-    assert info.value.parameter == "gain_max" and info.value.value == 20.0
-    assert not node.has_parameter("gain") and not node.has_parameter("gain_max")
+    assert other in info.value.reason   # so the reason's wording cannot tell them apart
+    assert info.value.parameter == refused and info.value.value == 20.0
+    assert not node.has_parameter(other) and not node.has_parameter(refused)
+
+
+def test_a_declaration_refused_by_a_callback_names_the_declared_parameter(context) -> None:
+    node = Node("declaring_by_callback", context=context, start_parameter_services=False)
+    node.add_on_set_parameters_callback(
+        lambda params: Result(successful=all(p.name != "mode" for p in params),
+                              reason="mode is fixed"))
+    with pytest.raises(InvalidParameterValueException) as info:
+        node.declare_parameter("mode", "selfish")
+    assert info.value.parameter == "mode" and info.value.value == "selfish"
+    assert info.value.reason == "mode is fixed"
+    with pytest.raises(InvalidParameterValueException) as info:
+        node.declare_parameters("", [("gain", 1.0), ("mode", "selfish")])
+    assert info.value.parameter == "gain"   # the callbacks judged the batch as a whole
+    assert not node.has_parameter("gain") and not node.has_parameter("mode")
 
 
 def test_override_of_the_wrong_type_is_refused(context) -> None:
@@ -300,23 +321,33 @@ def test_parameter_services_list_describe_types(context, spin) -> None:
 
 
 def test_list_parameters_follows_rclpys_prefix_rule(context) -> None:
-    from node_runtime.embedded.messages import get_service
-
-    ListParameters = get_service("rcl_interfaces/srv/ListParameters")
     node = Node("listed", context=context, start_parameter_services=False)
     for name in ("ctrl.gain", "ctrl.inner.k", "ctrl_extra"):
         node.declare_parameter(name, 1)
 
     def names(prefixes, depth):
-        response = node._srv_list(ListParameters.Request(prefixes=prefixes, depth=depth),
-                                  ListParameters.Response())
-        return list(response.result.names)
+        return list(node.list_parameters(prefixes, depth).names)
 
     # a prefix selects itself and the names below it ('ctrl.'), not 'ctrl_extra'
     assert names(["ctrl"], 0) == ["ctrl.gain", "ctrl.inner.k"]
     # each prefix with its own depth: 'ctrl.inner.k' is 1 level below 'ctrl.inner'
     assert names(["ctrl", "ctrl.inner"], 1) == ["ctrl.gain", "ctrl.inner.k"]
     assert names([], 1) == ["ctrl_extra", "use_sim_time"]
+
+
+def test_parameter_types_and_listing_check_their_arguments(context) -> None:
+    node = Node("typed_listing", context=context, start_parameter_services=False)
+    node.declare_parameter("gain", 1.0)
+    assert node.get_parameter_types(["gain", "use_sim_time"]) == [Parameter.Type.DOUBLE,
+                                                                  Parameter.Type.BOOL]
+    with pytest.raises(ParameterNotDeclaredException):
+        node.get_parameter_types(["nope"])
+    with pytest.raises(TypeError, match="prefixes"):
+        node.list_parameters("gain", 0)
+    with pytest.raises(TypeError, match="depth"):
+        node.list_parameters([], 1.0)
+    with pytest.raises(ValueError, match="depth"):
+        node.list_parameters([], -1)
 
 
 def test_the_shipped_demo_parameter_file_matches_the_demo_nodes(repo_root: Path) -> None:
