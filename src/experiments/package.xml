@@ -16,6 +16,7 @@
   <exec_depend>heli_sim</exec_depend>
   <exec_depend>epsac_controller</exec_depend>
   <exec_depend>lqr_controller</exec_depend>
+  <exec_depend>node_runtime</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

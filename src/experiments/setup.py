@@ -18,6 +18,7 @@ setup(
     ],
     install_requires=[
         "setuptools", "heli_contract", "heli_sim", "epsac_controller", "lqr_controller",
+        "node_runtime",
     ],
     zip_safe=True,
     maintainer="EPSAC helicopter maintainers",

@@ -19,8 +19,9 @@ import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 PACKAGES = sorted(p.parent.name for p in (REPO_ROOT / "src").glob("*/package.xml"))
-#: Packages without nodes (no parameter files).
-LIBRARIES = {"heli_contract"}
+#: Packages without nodes (no parameter files): heli_contract (no middleware) and
+#: heli_nodes (what the nodes share).
+LIBRARIES = {"heli_contract", "heli_nodes"}
 
 
 COLCON = Path(sys.executable).with_name("colcon")

@@ -15,11 +15,13 @@ from catkin_pkg.package import parse_package
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 PACKAGES = sorted(p.parent.name for p in (REPO_ROOT / "src").glob("*/package.xml"))
-EXPECTED = {"epsac_controller", "experiments", "heli_contract", "heli_sim", "lqr_controller",
-            "node_runtime"}
+EXPECTED = {"epsac_controller", "experiments", "heli_contract", "heli_nodes", "heli_sim",
+            "lqr_controller", "node_runtime"}
 #: Packages without nodes: no middleware dependency and no parameter files.
 LIBRARIES = {"heli_contract"}
-NODE_PACKAGES = sorted(set(PACKAGES) - LIBRARIES)
+#: Packages of code the nodes share: the middleware seam, no nodes, no parameter files.
+NODE_LIBRARIES = {"heli_nodes"}
+NODE_PACKAGES = sorted(set(PACKAGES) - LIBRARIES - NODE_LIBRARIES)
 
 
 def test_workspace_has_the_expected_packages() -> None:
@@ -85,7 +87,7 @@ def test_config_files_are_ros2_parameter_files(name: str) -> None:
             )
 
 
-@pytest.mark.parametrize("name", sorted(LIBRARIES))
+@pytest.mark.parametrize("name", sorted(LIBRARIES | NODE_LIBRARIES))
 def test_library_packages_have_no_nodes_and_no_parameters(name: str) -> None:
     root = REPO_ROOT / "src" / name
     assert not (root / "config").exists()

@@ -1,0 +1,156 @@
+"""The contract's messages to and from arrays, with the checks that drop malformed ones.
+
+Every message of one sample ``k`` carries its sim-time stamp ``t_k`` (``docs/graph.md``):
+``JointState`` and ``DiagnosticArray`` in ``header.stamp``; ``Float64MultiArray``, which
+has no header, as the label of its one layout dimension, ``"stamp_ns=<t_k in ns>"``
+(:data:`STAMP_LABEL_PREFIX`). A generic subscriber sees an ordinary two-element array.
+
+The ``read_*`` functions check what a receiver needs (finite values, two of them, the
+joint names ``[pitch, yaw]`` in order) and raise :class:`MessageError` with the reason;
+the receiving node counts, drops and reports it and holds its last good value. The
+``make_*`` functions build the runtime's message classes (``node_runtime.msg``),
+default-constructed and assigned field by field, as rclpy messages are.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from heli_contract.topics import JOINT_NAMES
+
+__all__ = [
+    "STAMP_LABEL_PREFIX",
+    "ArraySample",
+    "JointSample",
+    "MessageError",
+    "make_float_array",
+    "make_joint_state",
+    "read_float_array",
+    "read_joint_state",
+    "stamp_label",
+    "stamp_ns",
+]
+
+#: Label prefix of a ``Float64MultiArray``'s one dimension that carries the sample stamp.
+STAMP_LABEL_PREFIX = "stamp_ns="
+
+FloatArray = NDArray[np.float64]
+
+
+class MessageError(ValueError):
+    """A message that a receiver drops: the reason, naming the field."""
+
+
+@dataclass(frozen=True)
+class JointSample:
+    """A checked ``JointState``: its stamp (ns of sim time) and two-vectors.
+
+    ``velocity`` is ``None`` for a message that carries no velocities (a ``setpoint``).
+    """
+
+    stamp_ns: int
+    position: FloatArray
+    velocity: FloatArray | None
+
+
+@dataclass(frozen=True)
+class ArraySample:
+    """A checked two-element ``Float64MultiArray``: its stamp (``None`` when it has no
+    stamp label) and values."""
+
+    stamp_ns: int | None
+    values: FloatArray
+
+
+def stamp_ns(stamp: Any) -> int:
+    """A ``builtin_interfaces/Time`` as integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def stamp_label(ns: int) -> str:
+    """The layout label that stamps a ``Float64MultiArray`` with ``ns``."""
+    return f"{STAMP_LABEL_PREFIX}{int(ns)}"
+
+
+def _pair(field: str, values: Sequence[float]) -> FloatArray:
+    if len(values) != 2:
+        raise MessageError(f"{field}: expected 2 values, got {len(values)}")
+    out = np.array([float(values[0]), float(values[1])])
+    if not (math.isfinite(out[0]) and math.isfinite(out[1])):
+        raise MessageError(f"{field}: values must be finite, got {out.tolist()}")
+    return out
+
+
+def read_joint_state(msg: Any, *, velocity: bool = True) -> JointSample:
+    """Check a ``joint_states`` (``velocity=True``) or ``setpoint`` message.
+
+    Raises:
+        MessageError: names other than ``[pitch, yaw]`` in that order, not two finite
+            positions (and velocities, when asked for), or a negative stamp.
+    """
+    names = tuple(msg.name)
+    if names != JOINT_NAMES:
+        raise MessageError(f"name: expected {list(JOINT_NAMES)}, got {list(names)}")
+    position = _pair("position", msg.position)
+    rates = _pair("velocity", msg.velocity) if velocity else None
+    ns = stamp_ns(msg.header.stamp)
+    if ns < 0:
+        raise MessageError(f"header.stamp: must not be negative, got {ns} ns")
+    return JointSample(ns, position, rates)
+
+
+def read_float_array(msg: Any) -> ArraySample:
+    """Check a ``motor_voltages`` or ``disturbance`` message.
+
+    Raises:
+        MessageError: not two finite values, or a stamp label that is no integer.
+    """
+    values = _pair("data", msg.data)
+    dims = msg.layout.dim
+    ns: int | None = None
+    if len(dims) >= 1 and dims[0].label.startswith(STAMP_LABEL_PREFIX):
+        text = dims[0].label[len(STAMP_LABEL_PREFIX):]
+        try:
+            ns = int(text)
+        except ValueError:
+            raise MessageError(f"layout.dim[0].label: stamp {text!r} is not an integer"
+                               " number of nanoseconds") from None
+        if ns < 0:
+            raise MessageError(f"layout.dim[0].label: stamp must not be negative, got {ns}")
+    return ArraySample(ns, values)
+
+
+def make_joint_state(ns: int, position: Sequence[float],
+                     velocity: Sequence[float] | None = None) -> Any:
+    """A ``JointState`` stamped ``ns``, names ``[pitch, yaw]``."""
+    from node_runtime.msg import JointState
+
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
+    msg.name = list(JOINT_NAMES)
+    msg.position = [float(position[0]), float(position[1])]
+    if velocity is not None:
+        msg.velocity = [float(velocity[0]), float(velocity[1])]
+    return msg
+
+
+def make_float_array(ns: int | None, values: Sequence[float]) -> Any:
+    """A two-element ``Float64MultiArray`` stamped ``ns`` through its layout (an empty
+    layout when ``ns`` is None)."""
+    from node_runtime.msg import Float64MultiArray, MultiArrayDimension
+
+    msg = Float64MultiArray()
+    if ns is not None:
+        dim = MultiArrayDimension()
+        dim.label = stamp_label(ns)
+        dim.size = 2
+        dim.stride = 2
+        msg.layout.dim = [dim]
+    msg.data = [float(values[0]), float(values[1])]
+    return msg

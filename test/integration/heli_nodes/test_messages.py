@@ -1,0 +1,85 @@
+"""heli_nodes.messages: the contract's messages to and from arrays, stamps, refusals."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from heli_nodes.messages import (
+    STAMP_LABEL_PREFIX,
+    MessageError,
+    make_float_array,
+    make_joint_state,
+    read_float_array,
+    read_joint_state,
+    stamp_label,
+)
+from node_runtime.embedded.serialization import deserialize, serialize
+
+
+def test_joint_state_round_trip_through_cdr():
+    msg = make_joint_state(12_340_000_000, [0.1, -0.2], [0.3, 0.4])
+    back = deserialize(type(msg), serialize(msg))
+    sample = read_joint_state(back)
+    assert sample.stamp_ns == 12_340_000_000
+    np.testing.assert_array_equal(sample.position, [0.1, -0.2])
+    np.testing.assert_array_equal(sample.velocity, [0.3, 0.4])
+
+
+def test_setpoint_needs_no_velocity():
+    sample = read_joint_state(make_joint_state(0, [0.5, 0.6]), velocity=False)
+    assert sample.velocity is None
+    with pytest.raises(MessageError, match="velocity: expected 2 values, got 0"):
+        read_joint_state(make_joint_state(0, [0.5, 0.6]))
+
+
+def test_float_array_carries_its_stamp_in_the_layout_label():
+    msg = make_float_array(10_000_000, [18.0, -7.5])
+    assert msg.layout.dim[0].label == f"{STAMP_LABEL_PREFIX}10000000" == stamp_label(10**7)
+    assert (msg.layout.dim[0].size, msg.layout.dim[0].stride, msg.layout.data_offset) == (2, 2, 0)
+    back = deserialize(type(msg), serialize(msg))
+    sample = read_float_array(back)
+    assert sample.stamp_ns == 10_000_000
+    np.testing.assert_array_equal(sample.values, [18.0, -7.5])
+    unstamped = read_float_array(make_float_array(None, [1.0, 2.0]))
+    assert unstamped.stamp_ns is None and list(make_float_array(None, [1, 2]).layout.dim) == []
+
+
+@pytest.mark.parametrize(("change", "reason"), [
+    (lambda m: setattr(m, "name", ["yaw", "pitch"]), r"name: expected \['pitch', 'yaw'\]"),
+    (lambda m: setattr(m, "name", ["pitch"]), "name: expected"),
+    (lambda m: setattr(m, "position", [0.1]), "position: expected 2 values, got 1"),
+    (lambda m: setattr(m, "position", [0.1, 0.2, 0.3]), "position: expected 2 values, got 3"),
+    (lambda m: setattr(m, "position", [math.nan, 0.0]), "position: values must be finite"),
+    (lambda m: setattr(m, "velocity", [0.0, math.inf]), "velocity: values must be finite"),
+])
+def test_malformed_joint_states_are_refused_naming_the_field(change, reason):
+    msg = make_joint_state(0, [0.0, 0.0], [0.0, 0.0])
+    change(msg)
+    with pytest.raises(MessageError, match=reason):
+        read_joint_state(msg)
+
+
+@pytest.mark.parametrize(("data", "label", "reason"), [
+    ([1.0], None, "data: expected 2 values, got 1"),
+    ([1.0, 2.0, 3.0], None, "data: expected 2 values, got 3"),
+    ([math.nan, 1.0], None, "data: values must be finite"),
+    ([1.0, -math.inf], None, "data: values must be finite"),
+    ([1.0, 2.0], "stamp_ns=abc", "is not an integer"),
+    ([1.0, 2.0], "stamp_ns=-5", "must not be negative"),
+])
+def test_malformed_float_arrays_are_refused_naming_the_field(data, label, reason):
+    msg = make_float_array(0 if label else None, [0.0, 0.0])
+    msg.data = data
+    if label:
+        msg.layout.dim[0].label = label
+    with pytest.raises(MessageError, match=reason):
+        read_float_array(msg)
+
+
+def test_a_foreign_layout_label_is_no_stamp():
+    msg = make_float_array(5, [1.0, 2.0])
+    msg.layout.dim[0].label = "voltages"
+    assert read_float_array(msg).stamp_ns is None
