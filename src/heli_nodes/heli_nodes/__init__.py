@@ -1,5 +1,8 @@
 """What the helicopter graph's nodes share (``docs/graph.md``).
 
 - :mod:`heli_nodes.messages`: the contract's messages to and from arrays, sample stamps,
-  and the checks that drop malformed messages.
+  and the checks that drop malformed messages;
+- :mod:`heli_nodes.parameters`: a package's parameter table as the runtime's
+  declarations;
+- :mod:`heli_nodes.qos`: the contract's QoS choices as runtime profiles.
 """

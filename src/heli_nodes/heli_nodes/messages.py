@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from heli_contract.diagnostics import StatusFields
 from heli_contract.topics import JOINT_NAMES
 
 __all__ = [
@@ -29,6 +30,7 @@ __all__ = [
     "ArraySample",
     "JointSample",
     "MessageError",
+    "make_diagnostic_array",
     "make_float_array",
     "make_joint_state",
     "read_float_array",
@@ -153,4 +155,29 @@ def make_float_array(ns: int | None, values: Sequence[float]) -> Any:
         dim.stride = 2
         msg.layout.dim = [dim]
     msg.data = [float(values[0]), float(values[1])]
+    return msg
+
+
+def make_diagnostic_array(ns: int, statuses: Sequence[StatusFields]) -> Any:
+    """A ``DiagnosticArray`` stamped ``ns`` with one ``DiagnosticStatus`` per entry of
+    ``statuses`` (:func:`heli_contract.diagnostics.encode_status` makes them)."""
+    from node_runtime.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    msg = DiagnosticArray()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
+    out = []
+    for fields in statuses:
+        status = DiagnosticStatus()
+        status.level = bytes([fields.level])  # a `byte` field: bytes of length 1, as in rclpy
+        status.name = fields.name
+        status.message = fields.message
+        status.hardware_id = fields.hardware_id
+        entries = []
+        for key, value in fields.values:
+            kv = KeyValue()
+            kv.key, kv.value = key, value
+            entries.append(kv)
+        status.values = entries
+        out.append(status)
+    msg.status = out
     return msg

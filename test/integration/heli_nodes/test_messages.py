@@ -83,3 +83,48 @@ def test_a_foreign_layout_label_is_no_stamp():
     msg = make_float_array(5, [1.0, 2.0])
     msg.layout.dim[0].label = "voltages"
     assert read_float_array(msg).stamp_ns is None
+
+
+def test_diagnostic_array_from_status_fields_round_trips():
+    from heli_contract.diagnostics import encode_status, status_numbers
+    from heli_nodes.messages import make_diagnostic_array
+
+    fields = encode_status({"solver_status": "solved", "requested_v_mp": 18.25,
+                            "requested_v_my": -7.5, "solve_time_s": 2e-5, "fallbacks": 1},
+                           "epsac")
+    msg = make_diagnostic_array(20_000_000, [fields])
+    back = deserialize(type(msg), serialize(msg))
+    assert (back.header.stamp.sec, back.header.stamp.nanosec) == (0, 20_000_000)
+    (status,) = back.status
+    assert status.level == bytes([1]) and status.name == "epsac"
+    assert status.message == "solved" and status.hardware_id == fields.hardware_id
+    values = [(kv.key, kv.value) for kv in status.values]
+    assert values == list(fields.values)
+    assert status_numbers(values) == {"requested_v_mp": 18.25, "requested_v_my": -7.5,
+                                      "solve_time_s": 2e-5}
+
+
+def test_parameter_specs_follow_the_table():
+    from heli_contract.parameters import ParameterInfo, defaults, parameter_map
+    from heli_nodes.parameters import parameter_specs
+
+    table = (ParameterInfo("gain", 2.0, "a gain, V/rad", range=(0.0, 10.0)),
+             ParameterInfo("mode", "lockstep", "lockstep | realtime", read_only=True))
+    specs = parameter_specs(table)
+    assert [(s.name, s.default, s.range, s.read_only) for s in specs] == [
+        ("gain", 2.0, (0.0, 10.0), False), ("mode", "lockstep", None, True)]
+    assert defaults(table) == {"gain": 2.0, "mode": "lockstep"}
+    with pytest.raises(ValueError, match="gain: parameter listed twice"):
+        parameter_map(table + table[:1])
+
+
+def test_qos_profiles_of_the_contract():
+    import node_runtime as rt
+    from heli_contract.topics import CLOCK_QOS, CONTROL_QOS
+    from heli_nodes.qos import qos_profile
+
+    control = qos_profile(CONTROL_QOS)
+    assert control.depth == CONTROL_QOS.depth
+    assert control.reliability == rt.ReliabilityPolicy.RELIABLE
+    assert control.durability == rt.DurabilityPolicy.VOLATILE
+    assert qos_profile(CLOCK_QOS).reliability == rt.ReliabilityPolicy.BEST_EFFORT
