@@ -16,8 +16,12 @@ first ``joint_states`` stamp. A window ``[t0, t1)`` holds the samples with
 ``t0 <= t_k < t1`` (compared in integer nanoseconds, so exact).
 
 Step-response figures (overshoot, 10-90 % rise time, 2 % settling time) are taken on the
-first setpoint change of an axis inside the window, up to that axis' next change or the
-window's end; crossing times are linearly interpolated between samples.
+first setpoint change of an axis inside the window, over the interval from that change up
+to the next setpoint change on *any* axis or the window's end, whichever comes first (a
+later step of the other axis disturbs this one through the coupling, and that is not
+this step's response); the step records that interval (``interval_s``), what ends it
+(``ends_at``) and the other axis' largest error over it (the coupling,
+``other_axis_max_abs_error_rad``). Crossing times are linearly interpolated between samples.
 """
 
 from __future__ import annotations
@@ -34,10 +38,12 @@ __all__ = [
     "CONVENTIONS",
     "INPUTS",
     "SATURATION_TOL_V",
+    "EmptyWindowError",
     "error_indices",
     "input_metrics",
     "run_metrics",
     "step_response",
+    "step_segments",
     "window_metrics",
     "window_slice",
 ]
@@ -50,6 +56,28 @@ INPUTS: tuple[str, str] = ("V_mp", "V_my")
 SATURATION_TOL_V: float = 1e-3
 #: Fraction of a window (its end) over which the steady-state error is averaged.
 STEADY_STATE_FRACTION: float = 0.1
+
+
+class EmptyWindowError(ValueError):
+    """A window ``[t0, t1)`` that holds no ``joint_states`` sample of the run.
+
+    Attributes:
+        t0, t1: The window, s.
+        covered: First and last sample time of the run, s.
+        name: The window's name, where known.
+        source: The run's bag, where known.
+    """
+
+    def __init__(self, t0: float, t1: float, covered: tuple[float, float], name: str = "",
+                 source: str = "") -> None:
+        self.t0, self.t1, self.covered, self.name, self.source = t0, t1, covered, name, source
+        where = f"{source}: " if source else ""
+        what = f"window {name!r}" if name else "window"
+        super().__init__(f"{where}{what} [{t0:g}, {t1:g}) s holds no joint_states sample"
+                         f" (the run covers [{covered[0]:g}, {covered[1]:g}] s)")
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (type(self), (self.t0, self.t1, self.covered, self.name, self.source))
 
 
 def seconds_to_ns(t: float) -> int:
@@ -100,7 +128,8 @@ def step_response(t: np.ndarray, y: np.ndarray, r: np.ndarray, *, k_step: int,
     """Overshoot, rise and settling time of ``y`` after a setpoint step.
 
     Args:
-        t: Sample times of the response segment, s (``t[0]`` is the step's sample).
+        t: Sample times of the response segment, s (``t[0]`` is the step's sample; the
+            segment ends where the step's figures stop being measured).
         y: Output over the segment, rad.
         r: Setpoint over the segment (constant: the value after the step), rad.
         k_step: Index of the step's sample in the run (reported only).
@@ -139,17 +168,37 @@ def step_response(t: np.ndarray, y: np.ndarray, r: np.ndarray, *, k_step: int,
     )
 
 
-def _first_step(r: np.ndarray, lo: int, hi: int) -> tuple[int, int] | None:
-    """First setpoint change at a sample in ``[lo, hi)`` and where that segment ends."""
+def _changes(r: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """Samples ``k`` in ``[lo, hi)`` (``k >= 1``) where the setpoint ``r`` (one axis)
+    differs from sample ``k - 1``."""
     start = max(lo, 1)
     if start >= hi:
-        return None
-    changes = np.nonzero(r[start:hi] != r[start - 1:hi - 1])[0]
-    if changes.size == 0:
-        return None
-    k = start + int(changes[0])
-    end = hi if changes.size == 1 else start + int(changes[1])
-    return k, end
+        return np.zeros(0, dtype=np.int64)
+    return start + np.nonzero(r[start:hi] != r[start - 1:hi - 1])[0]
+
+
+def step_segments(setpoint: np.ndarray, lo: int, hi: int) -> list[tuple[int, int, str] | None]:
+    """Per axis, the first setpoint change in ``[lo, hi)`` and the segment its figures are
+    measured over: ``(k, end, ends_at)`` with ``end`` the next change on any axis after
+    ``k`` or ``hi``, and ``ends_at`` naming it (``"pitch step"``, ``"yaw step"``,
+    ``"window end"``); ``None`` for an axis without a change.
+
+    ``setpoint`` is ``(n, 2)``, columns in :data:`AXES` order.
+    """
+    changes = [_changes(setpoint[:, i], lo, hi) for i in range(len(AXES))]
+    out: list[tuple[int, int, str] | None] = []
+    for ch in changes:
+        if ch.size == 0:
+            out.append(None)
+            continue
+        k = int(ch[0])
+        end, ends_at = hi, "window end"
+        for axis, other in zip(AXES, changes, strict=True):
+            later = other[other > k]
+            if later.size and int(later[0]) < end:
+                end, ends_at = int(later[0]), f"{axis} step"
+        out.append((k, end, ends_at))
+    return out
 
 
 def input_metrics(command: np.ndarray, requested: np.ndarray, *, Ts: float,
@@ -195,8 +244,7 @@ def window_metrics(run: RunData, t0: float, t1: float, *,
     Ts = run.Ts
     sl = window_slice(run.rel_stamps_ns, t0, t1)
     if sl.stop <= sl.start:
-        raise ValueError(f"window [{t0}, {t1}) s holds no joint_states sample"
-                         f" (run covers [{run.t[0]}, {run.t[-1]}] s)")
+        raise EmptyWindowError(t0, t1, (float(run.t[0]), float(run.t[-1])))
     t = run.t[sl]
     err = run.error[sl]
     indices: dict[str, Any] = {}
@@ -209,14 +257,20 @@ def window_metrics(run: RunData, t0: float, t1: float, *,
     n = sl.stop - sl.start
     n_ss = max(1, math.ceil(STEADY_STATE_FRACTION * n))
     axes: dict[str, Any] = {}
+    segments = step_segments(run.setpoint, sl.start, sl.stop)
     for i, axis in enumerate(AXES):
         r_axis = run.setpoint[:, i]
-        step = _first_step(r_axis, sl.start, sl.stop)
         response = None
-        if step is not None:
-            k, end = step
+        segment = segments[i]
+        if segment is not None:
+            k, end, ends_at = segment
             response = step_response(run.t[k:end], run.position[k:end, i], r_axis[k:end],
                                      k_step=k, r_before=float(r_axis[k - 1]))
+            t_end = t1 if ends_at == "window end" else float(run.t[end])
+            response["interval_s"] = [float(run.t[k]), t_end]
+            response["ends_at"] = ends_at
+            response["other_axis_max_abs_error_rad"] = float(
+                np.max(np.abs(run.error[k:end, 1 - i])))
         axes[axis] = {
             "max_abs_error_rad": float(np.max(np.abs(err[:, i]))),
             "steady_state_error_rad": float(np.mean(err[-n_ss:, i])),
@@ -234,6 +288,15 @@ def window_metrics(run: RunData, t0: float, t1: float, *,
 
 def run_metrics(run: RunData, windows: Mapping[str, tuple[float, float]], *,
                 v_min: tuple[float, float], v_max: tuple[float, float]) -> dict[str, Any]:
-    """:func:`window_metrics` for every named window of a run."""
-    return {name: window_metrics(run, t0, t1, v_min=v_min, v_max=v_max)
-            for name, (t0, t1) in windows.items()}
+    """:func:`window_metrics` for every named window of a run.
+
+    Raises:
+        EmptyWindowError: A window holds no sample (it names the window).
+    """
+    out = {}
+    for name, (t0, t1) in windows.items():
+        try:
+            out[name] = window_metrics(run, t0, t1, v_min=v_min, v_max=v_max)
+        except EmptyWindowError as err:
+            raise EmptyWindowError(t0, t1, err.covered, name=name) from None
+    return out

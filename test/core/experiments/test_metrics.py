@@ -151,3 +151,35 @@ def test_empty_window_is_refused(make_run):
     run = first_order_run(make_run)
     with pytest.raises(ValueError, match="holds no joint_states sample"):
         window_metrics(run, 10.0, 11.0, **LIMITS)
+
+
+def test_a_step_is_measured_until_the_next_setpoint_change_on_any_axis(make_run):
+    """Pitch steps at 1 s and settles cleanly; at 3 s a yaw step bumps pitch by 10 % of its
+    step through the coupling. Over the whole window the pitch step's figures stop at the
+    yaw step: no overshoot, and settled, as in a window of its own."""
+    t = np.arange(round(6.0 / TS) + 1) * TS
+    r = np.zeros((t.size, 2))
+    r[t >= 1.0 - 1e-12, 0] = 0.2
+    r[t >= 3.0 - 1e-12, 1] = 0.3
+    y = np.zeros((t.size, 2))
+    after = t >= 1.0 - 1e-12
+    y[after, 0] = 0.2 * (1.0 - np.exp(-(t[after] - 1.0) / 0.1))
+    bump = (t >= 3.0 - 1e-12) & (t < 4.0)
+    y[bump, 0] += 0.02 * np.sin(np.pi * (t[bump] - 3.0))
+    late = t >= 3.0 - 1e-12
+    y[late, 1] = 0.3 * (1.0 - np.exp(-(t[late] - 3.0) / 0.1))
+    run = make_run(t, y, r)
+    full = window_metrics(run, 0.0, 6.0, **LIMITS)["axes"]
+    own = window_metrics(run, 1.0, 3.0, **LIMITS)["axes"]
+    pitch, pitch_own = full["pitch"]["step"], own["pitch"]["step"]
+    assert pitch["interval_s"] == [1.0, 3.0]
+    assert pitch["ends_at"] == "yaw step"
+    assert pitch["overshoot_pct"] == 0.0  # the bump (10 %) lies after the interval
+    assert pitch["settling_time_s"] == pytest.approx(0.1 * math.log(50), abs=1e-3)
+    for key in ("overshoot_pct", "rise_time_s", "settling_time_s"):
+        assert pitch[key] == pitch_own[key], key
+    assert pitch_own["ends_at"] == "window end" and pitch_own["interval_s"] == [1.0, 3.0]
+    assert pitch["other_axis_max_abs_error_rad"] == 0.0  # yaw still at rest before 3 s
+    yaw = full["yaw"]["step"]
+    assert yaw["interval_s"] == [3.0, 6.0] and yaw["ends_at"] == "window end"
+    assert yaw["other_axis_max_abs_error_rad"] == pytest.approx(0.02, abs=1e-3)
