@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from experiments.bag import read_run_bag
-from experiments.metrics import run_metrics
+from experiments.metrics import EmptyWindowError, run_metrics
 from experiments.rundata import RunData
 
 __all__ = [
@@ -49,6 +49,10 @@ def analyse_bag(bag: str | Path, *, windows: Mapping[str, tuple[float, float]] |
 
     Returns:
         The run's signals and its ``metrics.json`` entry.
+
+    Raises:
+        BagError: The bag cannot be read as a run.
+        EmptyWindowError: A window holds no sample of the bag (it names bag and window).
     """
     bag = Path(bag)
     data = read_run_bag(bag)
@@ -63,7 +67,11 @@ def analyse_bag(bag: str | Path, *, windows: Mapping[str, tuple[float, float]] |
                    for k, v in (scenario.get("windows") or {}).items()}
         if not windows:
             windows = {"full": (float(data.t[0]), float(data.t[-1]) + data.Ts)}
-    metrics = run_metrics(data, windows, v_min=v_min, v_max=v_max)  # type: ignore[arg-type]
+    try:
+        metrics = run_metrics(data, windows, v_min=v_min, v_max=v_max)
+    except EmptyWindowError as err:
+        raise EmptyWindowError(err.t0, err.t1, err.covered, name=err.name,
+                               source=str(bag)) from None
     controller = info.get("controller") or {}
     solve = data.solve_time_s[np.isfinite(data.solve_time_s)]
     rel = str(bag.relative_to(base)) if base is not None and bag.is_relative_to(base) else str(bag)

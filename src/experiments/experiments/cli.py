@@ -5,23 +5,63 @@
     heli-experiments metrics BAG... [--window T0:T1] [--json FILE]
     heli-experiments report DIR                    figures and report.md from DIR/metrics.json
 
-Errors print one line ``heli-experiments: error: ...`` on stderr and exit non-zero
-(``--debug`` shows the traceback instead).
+Errors print one line ``heli-experiments: error: ...`` on stderr, naming the argument
+at fault, what was expected and, where there is one, the fix, and exit non-zero
+(``--debug`` shows the traceback instead). Ctrl-C, SIGTERM and SIGHUP end a command the
+same way: its partial output is removed and one line says so (exit code 128 + signal).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import shlex
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
+
+from experiments.paths import ArgumentError, check_bag, check_results
 
 PROG = "heli-experiments"
+METRICS_FORMAT_PREFIX = "heli-experiments/metrics/"
 
 
 class CliError(Exception):
     """A refused command line or input (the message is the one-line reason)."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised where the command is, so that it cleans up as on Ctrl-C."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_interrupted(signum: int, frame: Any) -> None:
+    raise Interrupted(signum)
+
+
+@contextmanager
+def _signals_interrupt() -> Iterator[None]:
+    """SIGTERM and SIGHUP raise :class:`Interrupted` while the command runs (the previous
+    handlers come back afterwards); only in the main thread, where Python runs handlers."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {sig: signal.signal(sig, _raise_interrupted)
+                for sig in (signal.SIGTERM, signal.SIGHUP)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -49,6 +89,16 @@ def _window(text: str) -> tuple[float, float]:
     return t0, t1
 
 
+def _jobs(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}")
+    return value
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog=PROG, description="Scenarios, deterministic closed-loop runs recorded as"
@@ -60,15 +110,17 @@ def _parser() -> argparse.ArgumentParser:
                        description="Run both experiments of the paper with all their"
                        " controllers (and experiment 2 on the Table I plant as an extra);"
                        " write DIR/bags/<run>/, DIR/metrics.json, DIR/report.md and"
-                       " DIR/figures/*.png. Progress per run on stderr.")
+                       " DIR/figures/ (PNG and PDF). Progress on stderr: an updating line"
+                       " on a terminal, a line per run otherwise.")
     p.add_argument("--out", type=Path, default=Path("out/reproduction"), metavar="DIR",
                    help="output directory (default: out/reproduction); its bags/, figures/,"
                         " metrics.json and report.md are replaced")
     p.add_argument("--no-extra", action="store_true",
                    help="skip the extra run of experiment 2 on the Table I plant")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p.add_argument("--jobs", type=int, default=None, metavar="N",
+    p.add_argument("--jobs", type=_jobs, default=None, metavar="N",
                    help="runs in parallel (default: the cores, at most 2)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print no progress")
 
     p = sub.add_parser("run", help="run one scenario", description="Run one scenario (a"
                        " YAML file, a shipped scenario's name, or a bag directory whose"
@@ -80,8 +132,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", action="append", metavar="NAME",
                    help="run only this controller (repeatable)")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p.add_argument("--jobs", type=int, default=None, metavar="N",
+    p.add_argument("--jobs", type=_jobs, default=None, metavar="N",
                    help="runs in parallel (default: the cores, at most 2)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print no progress")
 
     p = sub.add_parser("metrics", help="metrics of recorded bags",
                        description="Compute the metrics of one or more bag directories from"
@@ -99,11 +152,17 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _reporter(args: argparse.Namespace) -> Any:
+    from experiments.progress import reporter_for
+
+    return reporter_for(sys.stderr, quiet=args.quiet)
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
     from experiments.reproduce import reproduce
 
     reproduce(args.out, extra_table_i=not args.no_extra, figures=not args.no_figures,
-              jobs=args.jobs)
+              jobs=args.jobs, progress=_reporter(args))
     return 0
 
 
@@ -112,51 +171,97 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     scenario = resolve_scenario(args.scenario)
     out = args.out if args.out is not None else Path("out") / scenario.name
-    command = f"{PROG} run {args.scenario} --out {out}"
+    command = shlex.join([PROG, "run", str(args.scenario), "--out", str(out)])
     run_pipeline([scenario], out, command=command, controllers=args.controller,
-                 figures=not args.no_figures, jobs=args.jobs)
+                 figures=not args.no_figures, jobs=args.jobs, progress=_reporter(args))
     return 0
 
 
+def _check_json_target(path: Path) -> None:
+    """Refuse a ``--json FILE`` that cannot be written, before any bag is read."""
+    if path.is_dir():
+        raise CliError(f"--json {path}: a directory; expected a file name, e.g."
+                       f" {path / 'metrics.json'}")
+    if not path.parent.is_dir():
+        raise CliError(f"--json {path}: its directory {path.parent} does not exist")
+
+
 def _cmd_metrics(args: argparse.Namespace) -> int:
-    from experiments.report import markdown_tables
+    from experiments.metrics import EmptyWindowError
+    from experiments.report import markdown_tables, portable_command
     from experiments.reproduce import analyse_bags
 
     for bag in args.bags:
-        if not bag.is_dir():
-            raise CliError(f"{bag}: not a bag directory")
+        check_bag(bag)
+    if args.json is not None:
+        _check_json_target(args.json)
     windows = {"window": args.window} if args.window else None
-    command = f"{PROG} metrics " + " ".join(str(b) for b in args.bags)
     # Bag paths in the document are relative to where it is written (so that
     # `report DIR` finds them from DIR/metrics.json), absolute when outside it.
     base = (args.json.parent if args.json is not None else Path.cwd()).resolve()
+    command = portable_command(shlex.join([PROG, "metrics", *(str(b) for b in args.bags)]),
+                               base)
     bags = [bag.resolve() for bag in args.bags]
-    doc, _ = analyse_bags(bags, base, windows=windows, command=command)
+    try:
+        doc, _ = analyse_bags(bags, base, windows=windows, command=command)
+    except EmptyWindowError as err:
+        if args.window is None:
+            raise
+        given = args.bags[bags.index(Path(err.source))] if Path(err.source) in bags else \
+            err.source
+        raise CliError(f"--window {err.t0:g}:{err.t1:g}: no sample of {given} in it (the bag"
+                       f" covers [{err.covered[0]:g}, {err.covered[1]:g}] s)") from None
     if args.json is not None:
-        args.json.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+        try:
+            args.json.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n",
+                                 encoding="utf-8")
+        except OSError as err:
+            raise CliError(f"--json {args.json}: cannot write: {err.strerror or err}") from None
     print(markdown_tables(doc))
     return 0
 
 
-def _cmd_report(args: argparse.Namespace) -> int:
-    from experiments.bag import read_run_bag
-    from experiments.reproduce import write_outputs
-
-    path = args.dir / "metrics.json"
+def _load_metrics(path: Path) -> dict[str, Any]:
+    """The metrics document at ``path``, refused (naming the file) if it is not one."""
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except OSError as err:
         raise CliError(f"{path}: cannot read: {err.strerror or err}") from None
-    except json.JSONDecodeError as err:
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise CliError(f"{path}: not valid JSON: {err}") from None
     if not isinstance(doc, dict) or "runs" not in doc:
         raise CliError(f"{path}: not a heli-experiments metrics document (no 'runs')")
+    fmt = doc.get("format")
+    if not isinstance(fmt, str) or not fmt.startswith(METRICS_FORMAT_PREFIX):
+        raise CliError(f"{path}: format {fmt!r} is not a heli-experiments metrics document's"
+                       f" ({METRICS_FORMAT_PREFIX}N)")
+    if not isinstance(doc["runs"], dict) or not all(
+            isinstance(r, dict) and isinstance(r.get("bag"), str) and "windows" in r
+            for r in doc["runs"].values()):
+        raise CliError(f"{path}: 'runs' must map run names to entries with 'bag' and"
+                       " 'windows' (as `heli-experiments metrics --json` writes them)")
+    return doc
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from experiments.bag import read_run_bag
+    from experiments.report import portable_command
+    from experiments.reproduce import write_outputs
+
+    path = check_results(args.dir)
+    doc = _load_metrics(path)
     data = {}
     if not args.no_figures:
         for name, run in doc["runs"].items():
             bag = Path(run["bag"])
-            data[name] = read_run_bag(bag if bag.is_absolute() else args.dir / bag)
-    command = doc.get("command") or f"{PROG} report {args.dir}"
+            bag = bag if bag.is_absolute() else args.dir / bag
+            if not (bag / "metadata.yaml").is_file():
+                raise CliError(f"{path}: run {name!r} names the bag {run['bag']!r}, which is"
+                               f" not there ({bag}): were the bags moved or deleted? "
+                               "(--no-figures writes report.md without them)")
+            data[name] = read_run_bag(bag)
+    command = portable_command(doc.get("command") or shlex.join([PROG, "report", str(args.dir)]),
+                               args.dir)
     write_outputs(args.dir, doc, data, command=command, figures=not args.no_figures)
     print(f"wrote {args.dir / 'report.md'}", file=sys.stderr)
     return 0
@@ -166,26 +271,40 @@ _COMMANDS = {"reproduce": _cmd_reproduce, "run": _cmd_run, "metrics": _cmd_metri
              "report": _cmd_report}
 
 
+def _reason(err: BaseException) -> str:
+    """The one-line reason of an error (an OSError names its file)."""
+    from experiments.bag_common import BagError
+    from experiments.reproduce import PipelineError
+    from experiments.scenario import ScenarioError
+
+    if isinstance(err, OSError) and err.strerror and err.filename:
+        reason = f"{err.filename}: {err.strerror}"
+    elif isinstance(err, CliError | ArgumentError | ScenarioError | BagError | PipelineError
+                    | OSError | ValueError):
+        reason = str(err)
+    else:
+        reason = f"{type(err).__name__}: {err}"
+    return reason.splitlines()[0] if reason.strip() else type(err).__name__
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``heli-experiments``; returns the exit code."""
     parser = _parser()
     args = parser.parse_args(argv)
     try:
-        return _COMMANDS[args.command](args)
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
-        return 130
+        with _signals_interrupt():
+            return _COMMANDS[args.command](args)
+    except KeyboardInterrupt as err:  # Ctrl-C, or SIGTERM / SIGHUP (Interrupted)
+        signum = err.signum if isinstance(err, Interrupted) else signal.SIGINT
+        print(f"{PROG}: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        return 128 + signum
+    except BrokenPipeError:  # the reader of stdout went away (`| head`): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except Exception as err:  # every error becomes one line, unless --debug
         if args.debug:
             raise
-        from experiments.bag_common import BagError
-        from experiments.reproduce import PipelineError
-        from experiments.scenario import ScenarioError
-
-        known = (CliError, ScenarioError, BagError, PipelineError, OSError, ValueError)
-        reason = str(err) if isinstance(err, known) else f"{type(err).__name__}: {err}"
-        print(f"{PROG}: error: {reason.splitlines()[0] if reason else type(err).__name__}",
-              file=sys.stderr)
+        print(f"{PROG}: error: {_reason(err)}", file=sys.stderr)
         return 1
 
 

@@ -5,7 +5,9 @@ Examples::
     heli_model --set identified
     heli_model --set table_i --theta 0.3 --json
 
-Every number in ``docs/model.md`` comes from this command.
+Every number in ``docs/model.md`` comes from this command. A refused argument prints one
+line ``heli_model: error: ...`` naming it (exit code 2); an output pipe closed early (``|
+head``) ends the command quietly.
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import signal
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -147,16 +151,33 @@ def _text(rep: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _finite(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    return value
+def _finite(unit: str) -> Any:
+    """An argument type: a finite number in ``unit``, refused naming what was expected."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number in {unit},"
+                                             f" got {text!r}") from None
+        if not math.isfinite(value):
+            raise argparse.ArgumentTypeError(f"must be finite (a number in {unit}),"
+                                             f" got {text!r}")
+        return value
+
+    return parse
+
+
+class _Parser(argparse.ArgumentParser):
+    """Refusals in one line, ``heli_model: error: ... (see --help)``, exit code 2."""
+
+    def error(self, message: str) -> Any:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``heli_model``."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="heli_model",
         description=(
             "Print a parameter set of the 2-DOF helicopter (eqs 13-14), its trim and its "
@@ -165,9 +186,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--set", choices=PARAMETER_SETS, default="identified", dest="name",
                         help="parameter set (default: identified)")
-    parser.add_argument("--theta", type=_finite, default=0.0, help="pitch, rad (default 0)")
-    parser.add_argument("--psi", type=_finite, default=0.0, help="yaw, rad (default 0)")
-    parser.add_argument("--v-op", type=_finite, nargs=2, metavar=("V_MP", "V_MY"),
+    parser.add_argument("--theta", type=_finite("rad"), default=0.0,
+                        help="pitch, rad (default 0)")
+    parser.add_argument("--psi", type=_finite("rad"), default=0.0, help="yaw, rad (default 0)")
+    parser.add_argument("--v-op", type=_finite("V"), nargs=2, metavar=("V_MP", "V_MY"),
                         default=None, help="linearise about these volts instead of the trim")
     parser.add_argument("--json", action="store_true", help="print JSON instead of text")
     return parser
@@ -179,12 +201,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         rep = report(parameter_set(args.name), args.theta, args.psi, args.v_op, name=args.name)
     except ValueError as exc:
-        print(f"heli_model: {exc}", file=sys.stderr)
+        print(f"heli_model: error: --set {args.name} at --theta {args.theta:g}, --psi"
+              f" {args.psi:g}: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
-    if args.json:
-        print(json.dumps(rep, indent=2))
-    else:
-        print(_text(rep))
+    try:
+        print(json.dumps(rep, indent=2) if args.json else _text(rep), flush=True)
+    except BrokenPipeError:  # the reader went away (`| head`): nothing more to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     return 0
 
 

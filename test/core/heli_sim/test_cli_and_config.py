@@ -65,6 +65,41 @@ def test_bad_arguments_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     assert "must be finite" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["--set", "table_ii"], "argument --set: invalid choice: 'table_ii' (choose from"),
+    (["--theta", "abc"], "argument --theta: expected a number in rad, got 'abc'"),
+    (["--psi", "inf"], "argument --psi: must be finite (a number in rad), got 'inf'"),
+    (["--v-op", "18", "x"], "argument --v-op: expected a number in V, got 'x'"),
+    (["--v-op", "18"], "argument --v-op: expected 2 arguments"),
+    (["--bogus"], "unrecognized arguments: --bogus"),
+])
+def test_refusals_are_one_line_naming_the_argument(argv, expected, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"heli_model: error: {expected}"), err
+    assert err.endswith(" (see --help)\n")
+    assert "usage:" not in err and "_finite" not in err
+
+
+def test_a_closed_stdout_ends_quietly():
+    """``heli_model | head`` that stopped reading: no traceback, exit code of SIGPIPE."""
+    import os
+    import subprocess
+    import sys
+
+    read, write = os.pipe()
+    os.close(read)  # nobody reads: the first write fails with EPIPE
+    try:
+        proc = subprocess.run([sys.executable, "-m", "heli_sim.cli", "--set", "identified"],
+                              stdout=write, stderr=subprocess.PIPE, text=True, timeout=120,
+                              check=False)
+    finally:
+        os.close(write)
+    assert (proc.returncode, proc.stderr) == (141, "")
+
+
 # -- the parameter file ----------------------------------------------------------------
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -185,3 +186,187 @@ def test_a_failed_pipeline_leaves_previous_results(smoke_out, tmp_path, capsys):
     assert not (out / "figures").exists()  # no stale figures beside the new report
     assert (out / "notes.txt").read_text() == "mine"
     assert not list(tmp_path.glob(".out.partial-*"))
+
+
+# -- errors name the user's argument, say what was expected and the fix --------------------
+
+
+def _one_line_error(argv, capsys) -> tuple[int, str]:
+    try:
+        code = main(argv)
+    except SystemExit as exit_:
+        code = exit_.code
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("heli-experiments: error: "), err
+    assert "Traceback" not in err
+    return code, err[len("heli-experiments: error: "):].rstrip("\n")
+
+
+def test_errors_name_the_argument_and_the_fix(smoke_out, tmp_path, capsys):
+    bags = smoke_out / "bags"
+    bag = bags / "smoke__lqr"
+    (tmp_path / "plain").mkdir()
+    cases = [
+        (["metrics", str(smoke_out)],
+         f"{smoke_out}: a results directory, not a bag; give its bags: {bags}/*"),
+        (["metrics", str(bags)],
+         f"{bags}: a directory of bags, not a bag; give the bags in it: {bags}/*"),
+        (["metrics", str(bag / "smoke__lqr.mcap")],
+         f"{bag / 'smoke__lqr.mcap'}: a file of a bag; give the bag directory that holds it:"
+         f" {bag}"),
+        (["metrics", str(tmp_path / "plain")],
+         f"{tmp_path / 'plain'}: not a bag directory (it has no metadata.yaml); expected a"
+         " rosbag2 bag directory (one holding metadata.yaml)"),
+        (["metrics", str(bag), "--window", "100:200"],
+         f"--window 100:200: no sample of {bag} in it (the bag covers [0, 2] s)"),
+        (["metrics", str(bag), "--json", str(tmp_path / "no" / "m.json")],
+         f"--json {tmp_path / 'no' / 'm.json'}: its directory {tmp_path / 'no'} does not exist"),
+        (["metrics", str(bag), "--json", str(tmp_path)],
+         f"--json {tmp_path}: a directory; expected a file name, e.g."
+         f" {tmp_path / 'metrics.json'}"),
+        (["report", str(bag)],
+         f"{bag}: a bag directory, not a results directory; make one with `heli-experiments"
+         f" metrics {bag} --json OUT/metrics.json`, then `report OUT`"),
+        (["report", str(smoke_out / "metrics.json")],
+         f"{smoke_out / 'metrics.json'}: a metrics document; `report` takes the directory"
+         f" that holds it: {smoke_out}"),
+        (["report", str(tmp_path / "plain")],
+         f"{tmp_path / 'plain'}: no metrics.json in it; expected a results directory written"
+         " by `heli-experiments run` or `reproduce` (or `metrics BAG... --json"
+         " DIR/metrics.json`)"),
+        (["run", str(smoke_out)],
+         f"{smoke_out}: a results directory; to repeat one of its runs give its bag"
+         f" directory, e.g. {bags}/<run>"),
+        (["run", str(bag / "metadata.yaml")],
+         f"{bag / 'metadata.yaml'}: a file of a bag; to repeat its run give the bag directory:"
+         f" {bag}"),
+        (["run", "smoke", "--out", str(smoke_out / "report.md")],
+         f"--out {smoke_out / 'report.md'}: exists and is not a directory"),
+        (["run", "smoke", "--jobs", "0"],
+         "argument --jobs: expected a whole number >= 1, got '0' (in 'heli-experiments run';"
+         " see --help)"),
+    ]
+    for argv, expected in cases:
+        code, reason = _one_line_error(argv, capsys)
+        assert code != 0, argv
+        assert reason == expected, argv
+
+
+def test_report_names_a_bag_its_metrics_document_lost(smoke_out, tmp_path, capsys):
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(smoke_out, copy)
+    shutil.rmtree(copy / "bags" / "smoke__lqr")
+    code, reason = _one_line_error(["report", str(copy)], capsys)
+    assert code == 1
+    assert reason == (f"{copy / 'metrics.json'}: run 'smoke__lqr' names the bag"
+                      f" 'bags/smoke__lqr', which is not there ({copy / 'bags' / 'smoke__lqr'}):"
+                      " were the bags moved or deleted? (--no-figures writes report.md"
+                      " without them)")
+    (copy / "metrics.json").write_text('{"format": "other/1", "runs": {}}')
+    code, reason = _one_line_error(["report", str(copy)], capsys)
+    assert reason.startswith(f"{copy / 'metrics.json'}: format 'other/1' is not a")
+
+
+def test_unwritable_out_names_out(tmp_path, capsys):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):  # root writes anywhere: a file in the way instead
+            (tmp_path / "file").write_text("")
+            target = tmp_path / "file" / "out"
+        else:
+            target = locked / "out"
+        code, reason = _one_line_error(["run", "smoke", "--out", str(target)], capsys)
+        assert code == 1
+        assert reason.startswith(f"--out {target}: cannot write there: ")
+    finally:
+        locked.chmod(0o700)
+
+
+def test_a_closed_stdout_ends_metrics_quietly(cli, smoke_out):
+    """`heli-experiments metrics ... | head` that stopped reading: no traceback."""
+    read, write = os.pipe()
+    os.close(read)  # nobody will read: the first write fails with EPIPE
+    try:
+        proc = subprocess.run([str(cli), "metrics", str(smoke_out / "bags" / "smoke__lqr")],
+                              stdout=write, stderr=subprocess.PIPE, text=True, timeout=120,
+                              check=False)
+    finally:
+        os.close(write)
+    assert proc.returncode == 141
+    assert proc.stderr == ""
+
+
+# -- progress ---------------------------------------------------------------------------
+
+
+def _run_on_a_terminal(argv: list[str], timeout: float = 120.0) -> tuple[int, str]:
+    """Run ``argv`` with stderr on a pseudo-terminal; its exit code and what it wrote there."""
+    import pty
+    import select
+    import time
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=slave,
+                            stdin=subprocess.DEVNULL)
+    os.close(slave)
+    chunks = []
+    deadline = time.monotonic() + timeout
+    try:
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([master], [], [], 0.5)
+            if ready:
+                try:
+                    data = os.read(master, 65536)
+                except OSError:  # the other end closed
+                    break
+                if not data:
+                    break
+                chunks.append(data)
+            elif proc.poll() is not None:
+                break
+        code = proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=30)
+        os.close(master)
+    return code, b"".join(chunks).decode("utf-8", errors="replace")
+
+
+def test_progress_on_a_terminal_is_one_updating_line(cli, tmp_path):
+    code, text = _run_on_a_terminal([str(cli), "run", "smoke", "--out", str(tmp_path / "o"),
+                                     "--no-figures"])
+    assert code == 0, text
+    text = text.replace("\r\n", "\n")  # the terminal's line discipline
+    assert re.search(r"\[0/3 runs\] sim [\d.]+ of 6 s \(\d+ %\)", text)
+    assert "\r\x1b[K" in text  # the status line is redrawn in place
+    assert re.search(r"\[\d/3 runs\] sim [\d.]+ of 6 s \(\d+ %\), \d+x real time, ETA ", text)
+    for i in (1, 2, 3):
+        assert re.search(rf"(^|\x1b\[K)\[{i}/3\] smoke / ", text, re.M), i
+    assert text.endswith(f"\r\x1b[Kwrote {tmp_path / 'o'}/: 3 bags, metrics.json,"
+                         " report.md in " + text.rsplit(" in ", 1)[1])
+
+
+def test_progress_off_a_terminal_is_a_line_per_run_and_quiet_is_silent(cli, tmp_path):
+    proc = _run(cli, "run", "smoke", "--out", str(tmp_path / "o"), "--no-figures")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.splitlines()
+    assert [line[:15] for line in lines[:3]] == ["[1/3] smoke / l", "[2/3] smoke / s",
+                                                 "[3/3] smoke / s"]
+    assert lines[3].startswith(f"wrote {tmp_path / 'o'}/") and len(lines) == 4
+    assert "\r" not in proc.stderr
+    proc = _run(cli, "run", "smoke", "--out", str(tmp_path / "q"), "--no-figures", "--quiet")
+    assert (proc.returncode, proc.stderr) == (0, "")
+    assert (tmp_path / "q" / "report.md").is_file()
+
+
+def test_reproduce_script_quiet(repo_root, tmp_path):
+    proc = subprocess.run([str(repo_root / "reproduce"), "--quiet", "--no-extra",
+                           "--no-figures", "--out", str(tmp_path / "r")], capture_output=True,
+                          text=True, timeout=600, check=False)
+    assert (proc.returncode, proc.stderr) == (0, "")
+    assert (tmp_path / "r" / "metrics.json").is_file()
