@@ -1,17 +1,22 @@
 """``report.md``: our Table II beside the paper's, ratios, orderings, amplitudes, figures.
 
 Every number in the report is read from the ``metrics.json`` document (which is computed
-from the bags); the report names the command that made it.
+from the bags); the report names the command that made it, without the machine's absolute
+paths (:func:`portable_command`). Table II and the findings come first, then the captioned
+figures, the scenarios and choices; extra runs and the per-run tables are appendices.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import shlex
 from collections.abc import Mapping, Sequence
 from itertools import pairwise
+from pathlib import Path
 from typing import Any
 
-__all__ = ["markdown_tables", "ordering", "render_report"]
+__all__ = ["markdown_tables", "ordering", "portable_command", "render_report"]
 
 INDICES: tuple[str, str, str] = ("ISE", "IAE", "ITAE")
 _SHORT = {"solidary-clipping": "solidary clipping", "selfish-constrained": "selfish constrained",
@@ -33,12 +38,43 @@ def _fmt(value: Any, digits: int = 4) -> str:
     return str(value)
 
 
+def portable_command(command: str, base: str | Path) -> str:
+    """``command`` without the machine's absolute paths: ``base`` (the directory the
+    report is in) becomes ``DIR``, a path under it ``DIR/<relative>``, any other absolute
+    path ``…/<its name>``; relative paths stay as typed. ``--opt=PATH`` is handled too."""
+    root = os.path.normpath(os.path.abspath(base))
+    tokens = []
+    for token in shlex.split(command):
+        prefix, _, value = token.rpartition("=") if token.startswith("--") else ("", "", token)
+        if os.path.isabs(value):
+            path = os.path.normpath(value)
+            if path == root:
+                value = "DIR"
+            elif path.startswith(root + os.sep):
+                value = "DIR/" + os.path.relpath(path, root)
+            else:
+                value = "…/" + os.path.basename(path)
+        tokens.append(f"{prefix}={value}" if prefix else value)
+    return " ".join(t if t == shlex.quote(t) or t.startswith("…/") else shlex.quote(t)
+                    for t in tokens)
+
+
 def _deg(rad: float) -> str:
     return f"{math.degrees(rad):.1f}°"
 
 
 def _order_text(names: Sequence[str]) -> str:
     return " < ".join(_SHORT.get(n, n) for n in names)
+
+
+def _interval(step: Mapping[str, Any] | None) -> str:
+    """The interval a step's figures cover and what ends it:
+    ``[2, 12) s, until the yaw step``."""
+    if step is None or "interval_s" not in step:
+        return "—"
+    a, b = step["interval_s"]
+    until = "the window's end" if step["ends_at"] == "window end" else f"the {step['ends_at']}"
+    return f"[{a:g}, {b:g}) s, until {until}"
 
 
 def markdown_tables(doc: Mapping[str, Any], *, window: str | None = None) -> str:
@@ -62,15 +98,16 @@ def markdown_tables(doc: Mapping[str, Any], *, window: str | None = None) -> str
                     lines.append(f"| {conv} | {axis} | {_fmt(v['ISE'])} | {_fmt(v['IAE'])} |"
                                  f" {_fmt(v['ITAE'])} |")
             lines.append("")
-            lines.append("| axis | step | overshoot % | rise 10-90 % (s) | settling 2 % (s) |"
-                         " steady-state error (rad) | max \\|e\\| (rad) |")
-            lines.append("|---|---|---:|---:|---:|---:|---:|")
+            lines.append("| axis | step | measured over | overshoot % | rise 10-90 % (s) |"
+                         " settling 2 % (s) | steady-state error (rad) | max \\|e\\| (rad) |")
+            lines.append("|---|---|---|---:|---:|---:|---:|---:|")
             for axis, a in w["axes"].items():
                 st = a["step"]
                 step = "—" if st is None else (f"{st['from_rad']:.3f} → {st['to_rad']:.3f} rad"
                                                f" at {st['step_time_s']:g} s")
                 lines.append(
-                    f"| {axis} | {step} | {_fmt(None if st is None else st['overshoot_pct'], 2)}"
+                    f"| {axis} | {step} | {_interval(st)}"
+                    f" | {_fmt(None if st is None else st['overshoot_pct'], 2)}"
                     f" | {_fmt(None if st is None else st['rise_time_s'], 3)}"
                     f" | {_fmt(None if st is None else st['settling_time_s'], 3)}"
                     f" | {_fmt(a['steady_state_error_rad'], 5)} | {_fmt(a['max_abs_error_rad'])} |")
@@ -146,13 +183,14 @@ def _table2_section(rows: Sequence[Mapping[str, Any]], paper_rows: Sequence[Mapp
     tied = []
     for idx in INDICES:
         values = {c: ours[c][idx] for c in ours}
-        o = ordering(values)
-        p = ordering({c: paper[c][idx] for c in paper})
-        equal = o == p
+        ours_order = ordering(values)
+        paper_order = ordering({c: paper[c][idx] for c in paper})
+        equal = ours_order == paper_order
         all_equal &= equal
-        if any(math.isclose(values[a], values[b], rel_tol=1e-6) for a, b in pairwise(o)):
+        if any(math.isclose(values[a], values[b], rel_tol=1e-6)
+               for a, b in pairwise(ours_order)):
             tied.append(idx)
-        lines.append(f"| {idx} | {_order_text(o)} | {_order_text(p)} |"
+        lines.append(f"| {idx} | {_order_text(ours_order)} | {_order_text(paper_order)} |"
                      f" {'yes' if equal else '**no**'} |")
     lines.append("")
     if tied:
@@ -186,32 +224,33 @@ def _comparison_sections(doc: Mapping[str, Any]) -> list[str]:
         members = [(n, r) for n, r in runs.items() if r["scenario"] == scen]
         lines.append(f"## {scen}: step responses and disturbance rejection")
         lines.append("")
-        lines.append("Per window: the stepped axis' overshoot and 2 % settling time, the"
-                     " other axis' largest deviation, and the total IAE (paper convention).")
+        lines.append("Per window and setpoint step: the stepped axis' overshoot and 2 % settling"
+                     " time and the other axis' largest deviation, each measured from the step"
+                     " to the next setpoint change on either axis or the window's end (the"
+                     " interval given); the window's largest error and total IAE (paper"
+                     " convention).")
         lines.append("")
-        lines.append("| window | controller | step | overshoot % | settling (s) |"
-                     r" max \|e\| other axis (rad) | max \|e\| (rad) | IAE total |")
-        lines.append("|---|---|---|---:|---:|---:|---:|---:|")
+        lines.append("| window | controller | step | measured over | overshoot % | settling (s) |"
+                     r" max \|e\| other axis (rad) | max \|e\| in window (rad) | IAE total |")
+        lines.append("|---|---|---|---|---:|---:|---:|---:|---:|")
         for wname in members[0][1]["windows"]:
             for _, run in members:
                 w = run["windows"][wname]
-                stepped = [a for a in ("pitch", "yaw") if w["axes"][a]["step"] is not None]
                 label = run.get("label") or run["controller"]
                 iae = w["indices"]["paper"]["total"]["IAE"]
                 worst = max(w["axes"][a]["max_abs_error_rad"] for a in ("pitch", "yaw"))
-                if len(stepped) == 1:
-                    axis = stepped[0]
-                    other = "yaw" if axis == "pitch" else "pitch"
+                stepped = [a for a in ("pitch", "yaw") if w["axes"][a]["step"] is not None]
+                for axis in stepped:
                     st = w["axes"][axis]["step"]
                     lines.append(
                         f"| {wname} | {label} | {axis} {st['from_rad']:g} → {st['to_rad']:g} rad"
-                        f" | {_fmt(st['overshoot_pct'], 1)} | {_fmt(st['settling_time_s'], 2)}"
-                        f" | {_fmt(w['axes'][other]['max_abs_error_rad'], 4)}"
+                        f" | {_interval(st)} | {_fmt(st['overshoot_pct'], 1)}"
+                        f" | {_fmt(st['settling_time_s'], 2)}"
+                        f" | {_fmt(st.get('other_axis_max_abs_error_rad'), 4)}"
                         f" | {_fmt(worst, 4)} | {iae:.3f} |")
-                else:
-                    what = "several" if stepped else "none"
-                    lines.append(f"| {wname} | {label} | {what} | — | — | — | {_fmt(worst, 4)}"
-                                 f" | {iae:.3f} |")
+                if not stepped:
+                    lines.append(f"| {wname} | {label} | none | [{w['t0']:g}, {w['t1']:g}) s"
+                                 f" | — | — | — | {_fmt(worst, 4)} | {iae:.3f} |")
         lines.append("")
         lines += _lqr_claims(members)
     return lines
@@ -240,7 +279,8 @@ def _lqr_claims(members: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
             other = "yaw" if axis == "pitch" else "pitch"
             m, q = w_mpc["axes"][axis]["step"], w_lqr["axes"][axis]["step"]
             lines.append(
-                f"- `{wname}`, {axis} step: MPC overshoot {m['overshoot_pct']:.1f} % vs LQR"
+                f"- `{wname}`, {axis} step (over {_interval(m)}):"
+                f" MPC overshoot {m['overshoot_pct']:.1f} % vs LQR"
                 f" {q['overshoot_pct']:.1f} %, settling {_fmt(m['settling_time_s'], 2)} s vs"
                 f" {_fmt(q['settling_time_s'], 2)} s — \"MPC outperforms the LQR in overshoot"
                 f" and settling time\": overshoot"
@@ -270,11 +310,28 @@ def _lqr_claims(members: Sequence[tuple[str, Mapping[str, Any]]]) -> list[str]:
     return lines
 
 
-def render_report(doc: Mapping[str, Any], *, figures: Sequence[str] = (),
+def _figure_lines(figures: Sequence[str | tuple[str, str]]) -> list[str]:
+    """The figures section: each figure linked, with its caption where given."""
+    lines = ["## Figures", ""]
+    lines.append("Each figure is a PNG at print resolution with a vector PDF of the same name"
+                 " beside it; angles in degrees, voltages in volts. Shaded: disturbance"
+                 " intervals and the Table II window; dotted: the voltage a clipping"
+                 " controller requested where it differs from the applied one; dash-dotted:"
+                 " the actuator limits.")
+    lines.append("")
+    for fig in figures:
+        path, caption = (fig, "") if isinstance(fig, str) else fig
+        lines.append(f"- [{path}]({path})" + (f" — {caption}" if caption else ""))
+    lines.append("")
+    return lines
+
+
+def render_report(doc: Mapping[str, Any], *, figures: Sequence[str | tuple[str, str]] = (),
                   command: str = "heli-experiments reproduce --out DIR") -> str:
     """The text of ``report.md`` for the ``metrics.json`` document ``doc``.
 
-    ``figures`` are paths relative to the report's directory.
+    ``figures`` are paths relative to the report's directory, or ``(path, caption)``
+    pairs. ``command`` is shown as given: pass it through :func:`portable_command`.
     """
     runs = doc["runs"]
     scenarios = list(dict.fromkeys(r["scenario"] for r in runs.values()))
@@ -282,7 +339,9 @@ def render_report(doc: Mapping[str, Any], *, figures: Sequence[str] = (),
     title = ("Reproduction of the paper's experiments" if paper_runs <= set(scenarios)
              else "Results of " + ", ".join(f"`{s}`" for s in scenarios))
     lines = [f"# {title}", ""]
-    lines.append(f"Made by `{command}`. Every number below is read from `metrics.json`"
+    where = " (`DIR`: the directory of this report)" if "DIR" in command.split() or \
+        "DIR/" in command else ""
+    lines.append(f"Made by `{command}`{where}. Every number below is read from `metrics.json`"
                  " beside this file, which `heli-experiments metrics` computes from the"
                  " bags in `bags/` alone (each bag directory also holds the `run.yaml` that"
                  " repeats it).")
@@ -302,14 +361,20 @@ def render_report(doc: Mapping[str, Any], *, figures: Sequence[str] = (),
                      " orderings.")
         lines.append("")
     main_scenario = doc["table2"][0]["scenario"] if doc["table2"] else None
-    for scen, rows in doc.get("table2_by_scenario", {}).items():
-        if scen == main_scenario:
-            continue
-        extra, equal = _table2_section(rows, doc["paper_table2"],
-                                       f"## Table II on scenario `{scen}` (extra run)")
-        lines += extra
-        lines.append("All three orderings equal the paper's." if equal else
-                     "Not every ordering equals the paper's on this plant.")
+    appendix: list[str] = []
+    letters = iter("ABCDEFGHIJKLMNOPQRSTUVWXYZ")
+    extras = [s for s in doc.get("table2_by_scenario", {}) if s != main_scenario]
+    for scen in extras:
+        extra, equal = _table2_section(
+            doc["table2_by_scenario"][scen], doc["paper_table2"],
+            f"## Appendix {next(letters)}: Table II on scenario `{scen}` (extra run)")
+        appendix += extra
+        appendix.append("All three orderings equal the paper's." if equal else
+                        "Not every ordering equals the paper's on this plant.")
+        appendix.append("")
+    if extras:
+        lines.append("Table II of the extra runs (" + ", ".join(f"`{s}`" for s in extras)
+                     + "): in the appendix.")
         lines.append("")
     # Integral convention for the same rows.
     if complete:
@@ -347,6 +412,8 @@ def render_report(doc: Mapping[str, Any], *, figures: Sequence[str] = (),
                      " pitch to help yaw.")
         lines.append("")
     lines += _comparison_sections(doc)
+    if figures:
+        lines += _figure_lines(figures)
     # Scenarios.
     lines.append("## Scenarios and amplitudes (the project's choice)")
     lines.append("")
@@ -394,13 +461,8 @@ def render_report(doc: Mapping[str, Any], *, figures: Sequence[str] = (),
                              f" {ax['pitch']['steady_state_error_rad']:.2e} |"
                              f" {ax['yaw']['steady_state_error_rad']:.2e} |")
         lines.append("")
-    if figures:
-        lines.append("## Figures")
-        lines.append("")
-        for fig in figures:
-            lines.append(f"- [{fig}]({fig})")
-        lines.append("")
-    lines.append("## Every run, every window")
+    lines += appendix
+    lines.append(f"## Appendix {next(letters)}: every run, every window")
     lines.append("")
     lines.append(markdown_tables(doc))
     return "\n".join(lines).rstrip() + "\n"

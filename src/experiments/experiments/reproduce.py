@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import shlex
 import shutil
 import sys
 import time
@@ -25,7 +26,10 @@ import yaml
 
 from experiments.analysis import analyse_bag, metrics_document
 from experiments.parallel import default_jobs, fork_map
+from experiments.paths import scenario_hint
+from experiments.progress import Reporter, StepCounts, count_steps
 from experiments.recording import record_run
+from experiments.report import portable_command
 from experiments.runner import prepare_run, run_controller, run_name
 from experiments.scenario import (
     PlantSpec,
@@ -34,6 +38,7 @@ from experiments.scenario import (
     load_scenario,
     scenario_from_mapping,
 )
+from experiments.staging import create_partial, remove_stale_partials, swap_into
 
 __all__ = [
     "OUTPUTS",
@@ -43,6 +48,7 @@ __all__ = [
     "RunTiming",
     "Timings",
     "analyse_bags",
+    "figure_shades",
     "make_figures",
     "reproduce",
     "resolve_scenario",
@@ -62,15 +68,8 @@ PAPER_FIGURES: dict[str, tuple[int, ...]] = {
 OUTPUTS: tuple[str, ...] = ("bags", "figures", "metrics.json", "report.md")
 TABLE_I_SUFFIX = "_table_i"
 
-Progress = Callable[[str], None]
-
-
 class PipelineError(RuntimeError):
     """A pipeline step that cannot go on (the message says which and why)."""
-
-
-def _stderr(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
 
 
 def scenario_dir() -> Path:
@@ -112,11 +111,14 @@ def resolve_scenario(arg: str | Path) -> Scenario:
         if not isinstance(info, dict) or "scenario" not in info:
             raise ScenarioError(str(path), "scenario", "run.yaml has no 'scenario' entry")
         return scenario_from_mapping(info["scenario"], source=f"{path}#scenario")
-    if path.is_file():
-        return load_scenario(path)
     shipped = shipped_scenarios()
-    if str(arg) in shipped:
+    hint = scenario_hint(path)  # a directory or a bag's file: which, and what would do
+    if path.is_file() and hint is None:
+        return load_scenario(path)
+    if str(arg) in shipped and not path.is_file():
         return load_scenario(shipped[str(arg)])
+    if hint is not None:
+        raise ScenarioError(str(arg), "", hint)
     raise ScenarioError(str(arg), "", "no such scenario file, bag directory or shipped scenario"
                                       f" (shipped: {', '.join(shipped)})")
 
@@ -155,16 +157,32 @@ class Timings:
     total_s: float = 0.0
 
 
-#: Work of the forked run workers: (scenario, spec, prepared run, bags directory).
-_WORK: list[tuple[Scenario, Any, Any, Path]] = []
+@dataclass
+class _Work:
+    """The runs of :func:`run_scenarios`, read by forked workers (inherited, not pickled):
+    (scenario, spec, prepared run) each, the bags directory, the shared step counts, and
+    the status line's refresh, called only in the pipeline's own process."""
+
+    runs: list[tuple[Scenario, Any, Any]]
+    bags_dir: Path
+    counts: StepCounts
+    tick: Callable[[], None] | None
+    parent_pid: int
+
+
+_WORK: list[_Work] = []
 
 
 def _run_one(index: int) -> tuple[Path, RunTiming]:
-    """Run and record ``_WORK[index]`` (in the pipeline's process or a forked worker)."""
-    sc, spec, ready, bags_dir = _WORK[index]
+    """Run and record run ``index`` of ``_WORK`` (in the pipeline's process or a forked
+    worker), publishing its step count as it goes."""
+    work = _WORK[0]
+    sc, spec, ready = work.runs[index]
+    tick = work.tick if os.getpid() == work.parent_pid else None
+    count_steps(ready.plant, work.counts, index, tick)
     result = run_controller(sc, spec, ready)
     start = time.perf_counter()
-    path = record_run(result, bags_dir)
+    path = record_run(result, work.bags_dir)
     bag_s = time.perf_counter() - start
     return path, RunTiming(result.name, sc.duration, result.wall_s, bag_s,
                            result.diagnostics_s)
@@ -172,14 +190,15 @@ def _run_one(index: int) -> tuple[Path, RunTiming]:
 
 def run_scenarios(scenarios: Sequence[Scenario], bags_dir: Path, *,
                   controllers: Sequence[str] | None = None, jobs: int | None = None,
-                  progress: Progress | None = _stderr) -> tuple[list[Path], list[RunTiming]]:
+                  progress: Reporter | None = None) -> tuple[list[Path], list[RunTiming]]:
     """Run every controller of every scenario and record each run in ``bags_dir``.
 
     Every plant and controller is built first, so a refused parameter stops everything
     before the first run. With ``jobs > 1`` (default
     :func:`~experiments.parallel.default_jobs`) runs go to forked worker processes where
     that is safe (:func:`~experiments.parallel.fork_map`); each run is deterministic on
-    its own, so the bags do not depend on ``jobs``.
+    its own, so the bags do not depend on ``jobs``. ``progress`` gets a line per run and,
+    on a terminal, the updating status (:class:`~experiments.progress.Reporter`).
     """
     plan = [(sc, c) for sc in scenarios for c in sc.controllers
             if controllers is None or c.name in controllers]
@@ -197,21 +216,29 @@ def run_scenarios(scenarios: Sequence[Scenario], bags_dir: Path, *,
         raise PipelineError(f"--jobs: must be >= 1, got {jobs}")
     prepared = [prepare_run(sc, spec) for sc, spec in plan]
     bags_dir.mkdir(parents=True, exist_ok=True)
-    _WORK[:] = [(sc, spec, ready, bags_dir)
-                for (sc, spec), ready in zip(plan, prepared, strict=True)]
+    counts = StepCounts([sc.n_steps for sc, _ in plan], [sc.Ts for sc, _ in plan])
+    tick = progress.tick if progress is not None else None
+    _WORK[:] = [_Work([(sc, spec, ready) for (sc, spec), ready in zip(plan, prepared,
+                                                                        strict=True)],
+                      bags_dir, counts, tick, os.getpid())]
     paths, timings = [], []
     try:
-        results = fork_map(_run_one, len(plan), jobs)
+        if progress is not None:
+            progress.start_runs(counts)
+        results = fork_map(_run_one, len(plan), jobs, tick=tick)
         for i, ((sc, spec), (path, timing)) in enumerate(zip(plan, results, strict=True), 1):
             paths.append(path)
             timings.append(timing)
             if progress is not None:
-                progress(f"[{i}/{len(plan)}] {sc.name} / {spec.name} ... {sc.duration:g} s"
-                         f" simulated in {timing.stepping_s:.2f} s"
-                         f" ({timing.realtime_factor:.0f}x real time), diagnostics"
-                         f" {timing.diagnostics_s:.2f} s, bag {timing.bag_s:.2f} s")
+                progress.run_finished(i - 1)
+                progress.line(f"[{i}/{len(plan)}] {sc.name} / {spec.name} ... {sc.duration:g} s"
+                              f" simulated in {timing.stepping_s:.2f} s"
+                              f" ({timing.realtime_factor:.0f}x real time), diagnostics"
+                              f" {timing.diagnostics_s:.2f} s, bag {timing.bag_s:.2f} s")
     finally:
         _WORK.clear()
+        if progress is not None:
+            progress.end_runs()
     return paths, timings
 
 
@@ -229,9 +256,25 @@ def analyse_bags(bags: Sequence[Path], base: Path, *, table2_scenario: str | Non
     return metrics_document(entries, table2_scenario=table2_scenario, command=command), data
 
 
+def figure_shades(entry: dict[str, Any]) -> list[Any]:
+    """The intervals the figures of a run entry's scenario shade: each disturbance
+    ``[at, at + duration)`` and the Table II window."""
+    from experiments.figures import Shade
+
+    shades = [Shade(float(ev["at"]), float(ev["at"]) + float(ev["duration"]),
+                    f"{ev['axis']} disturbance torque {ev['value']:g} N·m")
+              for ev in entry.get("events", []) if ev.get("kind") == "disturbance"]
+    name = entry.get("table2_window")
+    if name and name in entry.get("windows", {}):
+        w = entry["windows"][name]
+        shades.append(Shade(float(w["t0"]), float(w["t1"]), "Table II window", "tab:grey"))
+    return shades
+
+
 def make_figures(doc: dict[str, Any], data: dict[str, Any], figures_dir: Path, *,
-                 jobs: int | None = None) -> list[Path]:
-    """The figures of every scenario in ``doc`` (Figs 3-8 for the paper's scenarios)."""
+                 jobs: int | None = None) -> list[tuple[Path, str]]:
+    """The figures of every scenario in ``doc`` (Figs 3-8 for the paper's scenarios):
+    each PNG's path (a PDF beside it) and its caption."""
     from experiments.figures import FigureRun, draw_figures, scenario_figure_tasks
 
     tasks = []
@@ -249,29 +292,32 @@ def make_figures(doc: dict[str, Any], data: dict[str, Any], figures_dir: Path, *
         title = scen + (" (extra: Table I plant)" if extra else "")
         tasks += scenario_figure_tasks(scen, runs, figures_dir, title=title, zoom=zoom,
                                        limits=limits, numbers=PAPER_FIGURES.get(scen),
-                                       outputs_only=extra)
-    return draw_figures(tasks, jobs=default_jobs() if jobs is None else jobs)
+                                       outputs_only=extra, shades=figure_shades(first))
+    paths = draw_figures(tasks, jobs=default_jobs() if jobs is None else jobs)
+    return [(path, task.caption) for path, task in zip(paths, tasks, strict=True)]
 
 
 def write_outputs(out: Path, doc: dict[str, Any], data: dict[str, Any], *, command: str,
                   figures: bool = True, timings: Timings | None = None,
                   jobs: int | None = None) -> None:
-    """Write ``metrics.json``, ``figures/`` and ``report.md`` into ``out``."""
+    """Write ``metrics.json``, ``figures/`` and ``report.md`` into ``out`` (``command``,
+    as the report names it, should hold no absolute path: see
+    :func:`~experiments.report.portable_command`)."""
     from experiments.report import render_report
 
     start = time.perf_counter()
     (out / "metrics.json").write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n",
                                       encoding="utf-8")
     t_metrics = time.perf_counter()
-    fig_paths: list[Path] = []
+    drawn: list[tuple[Path, str]] = []
     if figures:
         fig_dir = out / "figures"
         if fig_dir.exists():
             shutil.rmtree(fig_dir)
-        fig_paths = make_figures(doc, data, fig_dir, jobs=jobs)
+        drawn = make_figures(doc, data, fig_dir, jobs=jobs)
     t_figures = time.perf_counter()
-    rel = [str(p.relative_to(out)) for p in fig_paths]
-    (out / "report.md").write_text(render_report(doc, figures=rel, command=command),
+    listed = [(str(p.relative_to(out)), caption) for p, caption in drawn]
+    (out / "report.md").write_text(render_report(doc, figures=listed, command=command),
                                    encoding="utf-8")
     if timings is not None:
         timings.metrics_s += t_metrics - start
@@ -279,57 +325,58 @@ def write_outputs(out: Path, doc: dict[str, Any], data: dict[str, Any], *, comma
         timings.report_s = time.perf_counter() - t_figures
 
 
-def _swap_into(tmp: Path, out: Path) -> None:
-    """Move the pipeline outputs from ``tmp`` into ``out``, replacing every previous
-    pipeline output there (:data:`OUTPUTS`); other files are left alone."""
-    out.mkdir(parents=True, exist_ok=True)
-    for name in OUTPUTS:  # an output this pipeline did not make (no figures) goes too
-        src, dst = tmp / name, out / name
-        if dst.is_dir() and not dst.is_symlink():
-            shutil.rmtree(dst)
-        elif dst.exists() or dst.is_symlink():
-            dst.unlink()
-        if src.exists():
-            os.replace(src, dst)
-    shutil.rmtree(tmp, ignore_errors=True)
-
-
 def run_pipeline(scenarios: Sequence[Scenario], out: Path, *, command: str,
                  controllers: Sequence[str] | None = None, figures: bool = True,
                  table2_scenario: str | None = None, jobs: int | None = None,
-                 progress: Progress | None = _stderr) -> tuple[dict[str, Any], Timings]:
-    """Run, record, analyse and report ``scenarios`` into ``out`` (all or nothing)."""
+                 progress: Reporter | None = None) -> tuple[dict[str, Any], Timings]:
+    """Run, record, analyse and report ``scenarios`` into ``out`` (all or nothing).
+
+    The outputs are built in a partial directory beside ``out`` (:mod:`experiments.staging`)
+    and moved into place at the end; on any error or interrupt it is removed, and a later
+    pipeline removes one whose process died. ``progress``: see :func:`run_scenarios`.
+    """
     start = time.perf_counter()
     out = Path(out)
+    command = portable_command(command, out)  # as metrics.json and report.md name it
     if out.exists() and not out.is_dir():
-        raise PipelineError(f"--out: {out} exists and is not a directory")
-    tmp = out.parent / f".{out.name}.partial-{os.getpid()}"
-    if tmp.exists():
-        shutil.rmtree(tmp)
+        raise PipelineError(f"--out {out}: exists and is not a directory")
+    try:
+        remove_stale_partials(out)
+        tmp = create_partial(out)
+    except OSError as err:
+        raise PipelineError(f"--out {out}: cannot write there:"
+                            f" {err.strerror or err}") from None
     timings = Timings()
     try:
-        tmp.mkdir(parents=True)
         bags, timings.runs = run_scenarios(scenarios, tmp / "bags", controllers=controllers,
                                            jobs=jobs, progress=progress)
         t0 = time.perf_counter()
+        if progress is not None:
+            progress.status(f"metrics of {len(bags)} bags ...")
         doc, data = analyse_bags(bags, tmp, table2_scenario=table2_scenario, command=command)
         timings.metrics_s = time.perf_counter() - t0
+        if progress is not None:
+            progress.status("figures and report.md ..." if figures else "report.md ...")
         write_outputs(tmp, doc, data, command=command, figures=figures, timings=timings,
                       jobs=jobs)
-        _swap_into(tmp, out)
+        # Every output is replaced, also one this pipeline did not make (no figures).
+        swap_into(tmp, out, OUTPUTS)
     except BaseException:
+        if progress is not None:
+            progress.close()
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     timings.total_s = time.perf_counter() - start
     if progress is not None:
-        progress(f"wrote {out}/: {len(timings.runs)} bags, metrics.json, report.md"
-                 f"{', figures/' if figures else ''} in {timings.total_s:.1f} s")
+        progress.close()
+        progress.line(f"wrote {out}/: {len(timings.runs)} bags, metrics.json, report.md"
+                      f"{', figures/' if figures else ''} in {timings.total_s:.1f} s")
     return doc, timings
 
 
 def reproduce(out: str | Path, *, extra_table_i: bool = True, figures: bool = True,
               jobs: int | None = None,
-              progress: Progress | None = _stderr) -> tuple[dict[str, Any], Timings]:
+              progress: Reporter | None = None) -> tuple[dict[str, Any], Timings]:
     """The paper reproduction into ``out`` (see the module docstring)."""
     shipped = shipped_scenarios()
     missing = [n for n in REPRODUCTION if n not in shipped]
@@ -338,6 +385,6 @@ def reproduce(out: str | Path, *, extra_table_i: bool = True, figures: bool = Tr
     scenarios = [load_scenario(shipped[n]) for n in REPRODUCTION]
     if extra_table_i:
         scenarios.append(table_i_variant(scenarios[1]))
-    command = f"heli-experiments reproduce --out {out}"
+    command = shlex.join(["heli-experiments", "reproduce", "--out", str(out)])
     return run_pipeline(scenarios, Path(out), command=command, figures=figures,
                         table2_scenario=REPRODUCTION[1], jobs=jobs, progress=progress)

@@ -9,7 +9,7 @@ import pytest
 
 from experiments.analysis import TABLE2_CONTROLLERS, metrics_document, table2_entries
 from experiments.metrics import run_metrics
-from experiments.report import ordering, render_report
+from experiments.report import ordering, portable_command, render_report
 
 LIMITS = {"v_min": (0.0, -10.0), "v_max": (20.0, 10.0)}
 
@@ -95,3 +95,31 @@ def test_report_flags_ties(make_run):
                for c in TABLE2_CONTROLLERS]
     text = render_report(metrics_document(entries))
     assert "Ties (within 1e-6, relative) in ISE, IAE, ITAE" in text
+
+
+@pytest.mark.parametrize(("command", "expected"), [
+    ("heli-experiments reproduce --out /home/me/res", "heli-experiments reproduce --out DIR"),
+    ("heli-experiments reproduce --out=/home/me/res", "heli-experiments reproduce --out=DIR"),
+    ("heli-experiments metrics /home/me/res/bags/a /srv/other/b",
+     "heli-experiments metrics DIR/bags/a …/b"),
+    ("heli-experiments run /home/me/s.yaml --out out/s",
+     "heli-experiments run …/s.yaml --out out/s"),
+    ("heli-experiments run 'my scenario.yaml' --out DIR", "heli-experiments run"
+     " 'my scenario.yaml' --out DIR"),
+])
+def test_portable_command_keeps_the_machines_paths_out(command, expected):
+    assert portable_command(command, "/home/me/res") == expected
+
+
+def test_report_puts_table2_and_findings_first_and_the_runs_in_an_appendix(doc):
+    text = render_report(doc, figures=[("figures/fig5_x.png", "Fig. 5 of the paper: outputs")],
+                         command="heli-experiments reproduce --out DIR")
+    assert "Made by `heli-experiments reproduce --out DIR` (`DIR`: the directory of this" \
+        " report)" in text
+    heads = [line for line in text.splitlines() if line.startswith("## ")]
+    assert heads[0] == "## Table II"
+    assert heads.index("## Figures") < heads.index("## Appendix A: every run, every window")
+    assert heads[-1] == "## Appendix A: every run, every window"
+    assert "- [figures/fig5_x.png](figures/fig5_x.png) — Fig. 5 of the paper: outputs" in text
+    # Every step's figures name the interval they cover.
+    assert "| yaw | 0.000 → 0.500 rad at 1 s | [1, 2) s, until the window's end |" in text

@@ -3,7 +3,9 @@ orderings equal to the paper's for all three indices."""
 
 from __future__ import annotations
 
+import json
 import re
+from pathlib import Path
 
 import pytest
 
@@ -91,7 +93,10 @@ def test_steady_state_depends_on_the_plant(reproduction):
 def test_report_names_command_and_orderings(reproduction):
     out, _, _ = reproduction
     text = (out / "report.md").read_text()
-    assert f"heli-experiments reproduce --out {out}" in text
+    # The command as run, with the output directory the report is in as DIR: the
+    # machine's absolute paths stay out of the report.
+    assert "Made by `heli-experiments reproduce --out DIR` (`DIR`: the directory of this" \
+        " report)" in text
     assert "**All three orderings equal the paper's.**" in text
     assert "exp2_constrained_table_i" in text
     for fig in (out / "figures").glob("fig*.png"):
@@ -114,3 +119,43 @@ def test_experiment1_claims_are_checked(reproduction):
     for window in ("pitch_step", "yaw_step_12s", "yaw_step_25s", "yaw_disturbance"):
         assert f"- `{window}`," in claims
     assert "better disturbance rejection\": " in claims
+
+
+def test_report_holds_no_absolute_path_of_the_machine(reproduction, repo_root):
+    out, doc, _ = reproduction
+    text = (out / "report.md").read_text()
+    for path in {str(out), str(out.parent), str(repo_root), str(Path.home()), "/tmp/"}:
+        assert path not in text, path
+    assert str(out) not in json.dumps(doc)
+
+
+def test_report_puts_table2_and_findings_before_the_appendices(reproduction):
+    out, _, _ = reproduction
+    heads = [line for line in (out / "report.md").read_text().splitlines()
+             if line.startswith("## ")]
+    assert heads[0] == "## Table II"
+    findings = heads.index("## exp1_lqr_vs_clipping: step responses and disturbance rejection")
+    first_appendix = next(i for i, h in enumerate(heads) if h.startswith("## Appendix"))
+    assert findings < heads.index("## Figures") < first_appendix
+    assert heads[first_appendix:] == [
+        "## Appendix A: Table II on scenario `exp2_constrained_table_i` (extra run)",
+        "## Appendix B: every run, every window"]
+
+
+def test_a_step_is_measured_until_the_next_setpoint_change(reproduction):
+    """Experiment 1's whole-run window measures the pitch step up to the yaw step at 12 s,
+    so its figures are those of the pitch step's own window (the yaw steps' coupling
+    bumps do not count against it), and the report says which interval each covers."""
+    out, doc, _ = reproduction
+    for run in ("exp1_lqr_vs_clipping__lqr", "exp1_lqr_vs_clipping__solidary-clipping"):
+        windows = doc["runs"][run]["windows"]
+        full, own = windows["full"]["axes"]["pitch"]["step"], \
+            windows["pitch_step"]["axes"]["pitch"]["step"]
+        assert full["interval_s"] == [2.0, 12.0] and full["ends_at"] == "yaw step"
+        for key in ("overshoot_pct", "rise_time_s", "settling_time_s"):
+            assert full[key] == pytest.approx(own[key], rel=1e-12), (run, key)
+    mpc = doc["runs"]["exp1_lqr_vs_clipping__solidary-clipping"]["windows"]["full"]
+    assert mpc["axes"]["pitch"]["step"]["overshoot_pct"] < 2.0
+    text = (out / "report.md").read_text()
+    assert "| full | solidary EPSAC, clipping | pitch 0 → 0.2 rad | [2, 12) s, until the" \
+        " yaw step |" in text
