@@ -203,53 +203,22 @@ def _one_line_error(argv, capsys) -> tuple[int, str]:
 
 
 def test_errors_name_the_argument_and_the_fix(smoke_out, tmp_path, capsys):
-    bags = smoke_out / "bags"
-    bag = bags / "smoke__lqr"
+    """The cases of ``cli_errors.yaml``: each refusal, word for word, with the paths of
+    this run put in (``{results}``, ``{bags}``, ``{bag}``, ``{plain}``: a directory with
+    nothing in it, ``{tmp}``)."""
+    import yaml
+
     (tmp_path / "plain").mkdir()
-    cases = [
-        (["metrics", str(smoke_out)],
-         f"{smoke_out}: a results directory, not a bag; give its bags: {bags}/*"),
-        (["metrics", str(bags)],
-         f"{bags}: a directory of bags, not a bag; give the bags in it: {bags}/*"),
-        (["metrics", str(bag / "smoke__lqr.mcap")],
-         f"{bag / 'smoke__lqr.mcap'}: a file of a bag; give the bag directory that holds it:"
-         f" {bag}"),
-        (["metrics", str(tmp_path / "plain")],
-         f"{tmp_path / 'plain'}: not a bag directory (it has no metadata.yaml); expected a"
-         " rosbag2 bag directory (one holding metadata.yaml)"),
-        (["metrics", str(bag), "--window", "100:200"],
-         f"--window 100:200: no sample of {bag} in it (the bag covers [0, 2] s)"),
-        (["metrics", str(bag), "--json", str(tmp_path / "no" / "m.json")],
-         f"--json {tmp_path / 'no' / 'm.json'}: its directory {tmp_path / 'no'} does not exist"),
-        (["metrics", str(bag), "--json", str(tmp_path)],
-         f"--json {tmp_path}: a directory; expected a file name, e.g."
-         f" {tmp_path / 'metrics.json'}"),
-        (["report", str(bag)],
-         f"{bag}: a bag directory, not a results directory; make one with `heli-experiments"
-         f" metrics {bag} --json OUT/metrics.json`, then `report OUT`"),
-        (["report", str(smoke_out / "metrics.json")],
-         f"{smoke_out / 'metrics.json'}: a metrics document; `report` takes the directory"
-         f" that holds it: {smoke_out}"),
-        (["report", str(tmp_path / "plain")],
-         f"{tmp_path / 'plain'}: no metrics.json in it; expected a results directory written"
-         " by `heli-experiments run` or `reproduce` (or `metrics BAG... --json"
-         " DIR/metrics.json`)"),
-        (["run", str(smoke_out)],
-         f"{smoke_out}: a results directory; to repeat one of its runs give its bag"
-         f" directory, e.g. {bags}/<run>"),
-        (["run", str(bag / "metadata.yaml")],
-         f"{bag / 'metadata.yaml'}: a file of a bag; to repeat its run give the bag directory:"
-         f" {bag}"),
-        (["run", "smoke", "--out", str(smoke_out / "report.md")],
-         f"--out {smoke_out / 'report.md'}: exists and is not a directory"),
-        (["run", "smoke", "--jobs", "0"],
-         "argument --jobs: expected a whole number >= 1, got '0' (in 'heli-experiments run';"
-         " see --help)"),
-    ]
-    for argv, expected in cases:
+    paths = {"results": smoke_out, "bags": smoke_out / "bags",
+             "bag": smoke_out / "bags" / "smoke__lqr", "plain": tmp_path / "plain",
+             "tmp": tmp_path}
+    cases = yaml.safe_load((Path(__file__).parent / "cli_errors.yaml").read_text())
+    assert len(cases) >= 14
+    for case in cases:
+        argv = [arg.format(**paths) for arg in case["argv"]]
         code, reason = _one_line_error(argv, capsys)
         assert code != 0, argv
-        assert reason == expected, argv
+        assert reason == case["error"].format(**paths), argv
 
 
 def test_report_names_a_bag_its_metrics_document_lost(smoke_out, tmp_path, capsys):

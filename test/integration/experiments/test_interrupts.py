@@ -7,7 +7,6 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -46,35 +45,22 @@ def _alive(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
-def _wait_until(predicate, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"{what} not within {timeout} s")
-        time.sleep(0.02)
-
-
-def _interrupt(argv: list[str], out: Path, send, workers: int) -> tuple[int, list[str]]:
+def _interrupt(argv: list[str], out: Path, send, workers: int, wait_until,
+               start_session) -> tuple[int, list[str]]:
     """Start ``argv`` (writing ``out``), wait until its partial directory and ``workers``
     worker processes exist, ``send(proc)`` a signal; its exit code and stderr lines, after
     checking that no partial directory and no worker is left."""
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)
-    try:
-        _wait_until(lambda: any(out.parent.glob(f".{out.name}.partial-*/.owner"))
-                    or proc.poll() is not None, 120, "the partial directory")
-        _wait_until(lambda: len(_children(proc.pid)) >= workers or proc.poll() is not None,
-                    120, f"{workers} workers")
-        assert proc.poll() is None, proc.stderr.read()
-        kids = _children(proc.pid)
-        send(proc)
-        err = proc.stderr.read()
-        code = proc.wait(timeout=120)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=30)
-    _wait_until(lambda: not any(_alive(k) for k in kids), 30, "the workers ending")
+    proc = start_session(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    wait_until(lambda: any(out.parent.glob(f".{out.name}.partial-*/.owner"))
+               or proc.poll() is not None, 120, "the partial directory")
+    wait_until(lambda: len(_children(proc.pid)) >= workers or proc.poll() is not None,
+               120, f"{workers} workers")
+    assert proc.poll() is None, proc.stderr.read()
+    kids = _children(proc.pid)
+    send(proc)
+    err = proc.stderr.read()
+    code = proc.wait(timeout=120)
+    wait_until(lambda: not any(_alive(k) for k in kids), 30, "the workers ending")
     assert list(out.parent.glob(f".{out.name}.partial-*")) == []
     assert not out.exists()
     return code, err.splitlines()
@@ -85,37 +71,38 @@ def _interrupt(argv: list[str], out: Path, send, workers: int) -> tuple[int, lis
     ("SIGINT", lambda p: os.killpg(p.pid, signal.SIGINT), 130),     # Ctrl-C: the group
 ])
 def test_an_interrupted_run_cleans_up_and_says_so_in_one_line(cli, long_scenario, tmp_path,
-                                                               name, send, code):
+                                                               name, send, code, wait_until,
+                                                               start_session):
     out = tmp_path / "out"
     got, lines = _interrupt([str(cli), "run", str(long_scenario), "--out", str(out),
-                             "--jobs", "2", "--no-figures"], out, send, workers=2)
+                             "--jobs", "2", "--no-figures"], out, send, 2, wait_until,
+                            start_session)
     assert got == code
     assert lines == [f"heli-experiments: interrupted ({name})"]
 
 
-def test_sigterm_during_the_reproduce_script(repo_root, tmp_path):
+def test_sigterm_during_the_reproduce_script(repo_root, tmp_path, wait_until, start_session):
     """``./reproduce`` execs the pipeline: SIGTERM to the script's pid reaches it."""
     out = tmp_path / "repro"
     got, lines = _interrupt([str(repo_root / "reproduce"), "--out", str(out), "--jobs", "2"],
-                            out, lambda p: p.send_signal(signal.SIGTERM), workers=1)
+                            out, lambda p: p.send_signal(signal.SIGTERM), 1, wait_until,
+                            start_session)
     assert got == 143
     assert lines[-1] == "heli-experiments: interrupted (SIGTERM)"
     assert not [line for line in lines if "Traceback" in line or "Process" in line]
 
 
-def test_a_later_run_removes_the_partial_output_of_a_dead_run(cli, long_scenario, tmp_path):
+def test_a_later_run_removes_the_partial_output_of_a_dead_run(cli, long_scenario, tmp_path,
+                                                               wait_until, start_session):
     """SIGKILL leaves no chance to clean up: the next run writing the same directory
     removes what the dead one left, and leaves a live run's partial directory alone."""
     out = tmp_path / "out"
-    proc = subprocess.Popen([str(cli), "run", str(long_scenario), "--out", str(out),
-                             "--jobs", "1", "--no-figures"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
-    try:
-        _wait_until(lambda: any(out.parent.glob(".out.partial-*/.owner")), 120,
-                    "the partial directory")
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
+    proc = start_session([str(cli), "run", str(long_scenario), "--out", str(out), "--jobs", "1",
+                          "--no-figures"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wait_until(lambda: any(out.parent.glob(".out.partial-*/.owner")), 120,
+               "the partial directory")
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)
     (stale,) = out.parent.glob(".out.partial-*")
     assert stale.name == f".out.partial-{proc.pid}"
     live = subprocess.Popen(["sleep", "60"])

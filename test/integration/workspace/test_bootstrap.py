@@ -14,7 +14,6 @@ import os
 import shutil
 import signal
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -66,14 +65,6 @@ def _processes_naming(path: Path) -> list[str]:
         if str(path) in cmd:
             found.append(f"{proc.name}: {cmd}")
     return found
-
-
-def _wait_until(predicate, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"{what} not within {timeout} s")
-        time.sleep(0.05)
 
 
 @pytest.fixture(scope="module")
@@ -156,39 +147,32 @@ def test_a_stale_build_directory_is_removed(copy):
 
 
 @pytest.mark.parametrize("how", ["SIGINT to the process group", "SIGTERM to the script"])
-def test_an_interrupted_rebuild_leaves_the_environment_as_it_was(copy, how):
+def test_an_interrupted_rebuild_leaves_the_environment_as_it_was(copy, how, wait_until,
+                                                                start_session):
     venv = copy / ".venv-jazzy"
     before = _identity(venv)
     req = copy / "requirements" / "jazzy.txt"
     text = req.read_text()
     req.write_text(text + "# a change that asks for a rebuild\n")
     try:
-        proc = subprocess.Popen([str(copy / "tools" / "bootstrap.sh"), "jazzy"], cwd=copy,
-                                env=_plain_env(), stderr=subprocess.PIPE, text=True,
-                                start_new_session=True)
-        try:
-            first = proc.stderr.readline()
-            assert first.startswith("bootstrap: building .venv-jazzy with Python ")
-            assert first.rstrip().endswith("requirements/jazzy.txt or tools/bootstrap.sh"
-                                           " changed")
-            building = copy / f".venv-jazzy.tmp-{proc.pid}"
-            _wait_until(lambda: (building / "bin" / "python").exists(), 120,
-                        "the build directory")
-            if how.startswith("SIGINT"):
-                os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal sends
-            else:
-                proc.send_signal(signal.SIGTERM)   # what kill and timeout send
-            rest = proc.stderr.read()
-            code = proc.wait(timeout=60)
-        finally:
-            if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout=30)
+        proc = start_session([str(copy / "tools" / "bootstrap.sh"), "jazzy"], cwd=copy,
+                             env=_plain_env(), stderr=subprocess.PIPE, text=True)
+        first = proc.stderr.readline()
+        assert first.startswith("bootstrap: building .venv-jazzy with Python ")
+        assert first.rstrip().endswith("requirements/jazzy.txt or tools/bootstrap.sh changed")
+        building = copy / f".venv-jazzy.tmp-{proc.pid}"
+        wait_until(lambda: (building / "bin" / "python").exists(), 120, "the build directory")
+        if how.startswith("SIGINT"):
+            os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal sends
+        else:
+            proc.send_signal(signal.SIGTERM)   # what kill and timeout send
+        rest = proc.stderr.read()
+        code = proc.wait(timeout=60)
         assert code == (130 if how.startswith("SIGINT") else 143)
         assert rest == "bootstrap: interrupted; .venv-jazzy left as it was\n"
         assert not building.exists()
         assert not list(copy.glob(".venv-jazzy.*-*"))
-        _wait_until(lambda: not _processes_naming(copy), 30, "every bootstrap child ending")
+        wait_until(lambda: not _processes_naming(copy), 30, "every bootstrap child ending")
         assert _identity(venv) == before
         check = subprocess.run([str(venv / "bin" / "python"), "-c", "import numpy, scipy"],
                                capture_output=True, text=True, timeout=60, check=False)
