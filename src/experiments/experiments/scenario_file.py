@@ -22,6 +22,7 @@ from typing import Any
 
 import yaml
 
+from experiments.paths import scenario_hint
 from experiments.scenario import (
     AXES,
     CONTROLLER_TYPES,
@@ -381,10 +382,13 @@ def resolve_scenario(arg: str | Path) -> Scenario:
         if not isinstance(info, dict) or "scenario" not in info:
             raise ScenarioError(str(path), "scenario", "run.yaml has no 'scenario' entry")
         return scenario_from_mapping(info["scenario"], source=f"{path}#scenario")
-    if path.is_file():
-        return load_scenario(path)
     shipped = shipped_scenarios()
-    if str(arg) in shipped:
+    hint = scenario_hint(path)  # a directory or a bag's file: which, and what would do
+    if path.is_file() and hint is None:
+        return load_scenario(path)
+    if str(arg) in shipped and not path.is_file():
         return load_scenario(shipped[str(arg)])
+    if hint is not None:
+        raise ScenarioError(str(arg), "", hint)
     raise ScenarioError(str(arg), "", "no such scenario file, bag directory or shipped scenario"
                                       f" (shipped: {', '.join(shipped)})")
