@@ -170,6 +170,9 @@ def _events_text(events: Sequence[Mapping[str, Any]]) -> list[str]:
         if ev["kind"] == "setpoint":
             out.append(f"- {ev['at']:g} s: {ev['axis']} setpoint → {ev['value']:g} rad"
                        f" ({_deg(ev['value'])})")
+        elif ev["kind"] == "parameters":
+            values = ", ".join(f"`{k}` = {v}" for k, v in ev["values"].items())
+            out.append(f"- {ev['at']:g} s: controller parameters set: {values}")
         else:
             out.append(f"- {ev['at']:g} s: {ev['axis']} disturbance torque {ev['value']:g} N·m"
                        f" for {ev['duration']:g} s")

@@ -9,7 +9,9 @@ seeded noise (off by default): a run is a pure function of its scenario.
 
 The cores are used as they are: :mod:`heli_sim` for the plant, and the controller
 types of the registry (:mod:`heli_contract.controller`: ``epsac``, ``lqr``) through the
-controller interface, each given the measurement it declares.
+controller interface, each given the measurement it declares. A scheduled parameter
+change at ``t_k`` (a ``parameters`` event) is applied with ``reconfigure`` before step
+``k``, so sample ``k`` is the first the new values compute (``docs/graph.md``).
 """
 
 from __future__ import annotations
@@ -23,8 +25,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from experiments.parameter_changes import changed_fields, scheduled_changes
 from experiments.rundata import RunData
-from experiments.scenario import ControllerSpec, Scenario, ScenarioError, scenario_signals
+from experiments.scenario import (
+    ControllerSpec,
+    Event,
+    ParameterEvent,
+    Scenario,
+    ScenarioError,
+    scenario_signals,
+)
 from heli_contract.controller import CONTROLLER_TYPES, Controller, make_controller
 from heli_contract.validation import FieldError
 
@@ -225,8 +235,14 @@ def run_controller(scenario: Scenario, spec: ControllerSpec,
 
     Records, for ``k = 0..N`` (``N = duration/Ts``), the measured angles and velocities
     at ``t_k`` and the setpoint and disturbance in force; for ``k = 0..N-1`` the command
-    answering state ``k`` and the controller's diagnostics. ``prepared`` (from
-    :func:`prepare_run`, unused) saves building the plant and controller again.
+    answering state ``k`` and the controller's diagnostics. The scenario's parameter
+    changes for this controller are applied before the step of their sample.
+    ``prepared`` (from :func:`prepare_run`, unused) saves building the plant and
+    controller again.
+
+    Raises:
+        ScenarioError: A scheduled change the controller refuses (a scenario from the
+            validator has had its changes checked already).
     """
     if prepared is None:
         prepared = prepare_run(scenario, spec)
@@ -244,10 +260,13 @@ def run_controller(scenario: Scenario, spec: ControllerSpec,
     step = controller.step
     r_rows = [tuple(row) for row in r.tolist()]
     tau_rows = [tuple(row) for row in tau.tolist()]
+    changes = scheduled_changes(scenario, spec.name)
     clock = time.perf_counter
     diag_s = 0.0
     start = clock()
     for k in range(n):
+        if changes and k in changes:
+            _reconfigure(controller, changes[k], scenario, k)
         y = plant.measure()
         x = plant.state
         position[k] = y
@@ -280,7 +299,26 @@ def run_controller(scenario: Scenario, spec: ControllerSpec,
                                    label=spec.label)
     resolved_plant = dataclasses.replace(
         scenario.plant, overrides=dict(plant_desc["params"]))
-    resolved = dataclasses.replace(scenario, controllers=(resolved_spec,), plant=resolved_plant)
+    resolved = dataclasses.replace(scenario, controllers=(resolved_spec,), plant=resolved_plant,
+                                   events=_events_of(scenario, spec.name))
     return RunResult(name=name, scenario=resolved, controller=resolved_spec, data=data,
                      diagnostics=diagnostics, plant=plant_desc, wall_s=wall,
                      diagnostics_s=diag_s)
+
+
+def _reconfigure(controller: Controller, values: Mapping[str, Any], scenario: Scenario,
+                 k: int) -> None:
+    """Set the parameters ``values`` on ``controller`` (before step ``k``)."""
+    try:
+        controller.reconfigure(**changed_fields(controller.config, values))
+    except (FieldError, TypeError, ValueError) as err:
+        raise ScenarioError(scenario.source, "events", f"the parameter change at"
+                            f" t = {k * scenario.Ts:g} s is refused: {err}") from None
+
+
+def _events_of(scenario: Scenario, controller: str) -> tuple[Event | ParameterEvent, ...]:
+    """The events of one controller's run: the signals, and the parameter changes meant
+    for it (no longer restricted by name: its run has one controller)."""
+    return tuple(dataclasses.replace(ev, controllers=None) if isinstance(ev, ParameterEvent)
+                 else ev for ev in scenario.events
+                 if not isinstance(ev, ParameterEvent) or ev.applies_to(controller))

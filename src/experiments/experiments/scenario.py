@@ -6,6 +6,8 @@ windows. The dataclasses here hold a validated scenario (every key is documented
 ``docs/experiments.md``); :mod:`experiments.scenario_file` reads and validates scenario
 files. :func:`scenario_signals` turns the events into the held setpoint and disturbance
 of each sample, :func:`change_steps` into the samples at which they are published.
+Scheduled parameter changes (:class:`ParameterEvent`) change a controller's
+configuration at one sample (:mod:`experiments.parameter_changes`).
 
 Units are SI and radians (REP-103): angles rad, torques N·m, times s.
 """
@@ -30,6 +32,7 @@ __all__ = [
     "ControllerSpec",
     "Event",
     "FieldPath",
+    "ParameterEvent",
     "PlantSpec",
     "Scenario",
     "ScenarioError",
@@ -43,8 +46,8 @@ __all__ = [
 AXES: tuple[str, str] = ("pitch", "yaw")
 #: Plant parameter sets offered by :mod:`heli_sim` (checked again when the plant is built).
 PARAMETER_SET_NAMES: tuple[str, ...] = ("identified", "table_i")
-#: Kinds of timed event.
-EVENT_KINDS: tuple[str, ...] = ("setpoint", "disturbance")
+#: Kinds of timed event: the held signals, and scheduled parameter changes.
+EVENT_KINDS: tuple[str, ...] = ("setpoint", "disturbance", "parameters")
 
 #: Path of a field in a scenario document: keys and list indices (``("events", 2, "at")``).
 FieldPath = tuple[str | int, ...]
@@ -101,6 +104,41 @@ class Event:
                                "value": self.value}
         if self.duration is not None:
             out["duration"] = self.duration
+        return out
+
+
+@dataclass(frozen=True)
+class ParameterEvent:
+    """A scheduled change of controller parameters, taking effect at one sample.
+
+    The controller computes sample ``k = at / Ts`` and every later one with the new
+    values (in process through ``reconfigure`` before step ``k``; in the graph through
+    the controller node's parameter service, ``docs/graph.md``).
+
+    Attributes:
+        at: Time of the change, s: a sample time ``k·Ts``.
+        values: The controller's ROS 2 parameters to set, by the names its node declares
+            (``config.as_parameters()``: ``strategy``, ``N2``, ``u_max``, ...).
+        controllers: The names of the scenario's controllers it applies to (``None``:
+            every controller of the scenario).
+    """
+
+    at: float
+    values: Mapping[str, Any]
+    controllers: tuple[str, ...] | None = None
+
+    @property
+    def kind(self) -> str:
+        return "parameters"
+
+    def applies_to(self, controller: str) -> bool:
+        """Whether the change is meant for the controller named ``controller``."""
+        return self.controllers is None or controller in self.controllers
+
+    def as_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"at": self.at, "kind": self.kind, "values": dict(self.values)}
+        if self.controllers is not None:
+            out["controllers"] = list(self.controllers)
         return out
 
 
@@ -169,7 +207,7 @@ class Scenario:
     plant: PlantSpec
     initial_state: tuple[float, float, float, float]
     initial_setpoint: tuple[float, float]
-    events: tuple[Event, ...]
+    events: tuple[Event | ParameterEvent, ...]
     controllers: tuple[ControllerSpec, ...]
     windows: Mapping[str, tuple[float, float]]
     table2_window: str | None = None
@@ -246,6 +284,8 @@ def scenario_signals(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.nda
     r[:] = scenario.initial_setpoint
     tau = np.zeros((n + 1, 2))
     for ev in scenario.events:  # sorted by time: later setpoints overwrite earlier ones
+        if not isinstance(ev, Event):
+            continue  # a parameter change is no signal
         axis = AXES.index(ev.axis)
         k0 = event_index(ev.at, scenario.Ts)
         if ev.kind == "setpoint":

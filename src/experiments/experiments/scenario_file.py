@@ -22,6 +22,7 @@ from typing import Any
 
 import yaml
 
+from experiments.parameter_changes import typed_events
 from experiments.scenario import (
     AXES,
     CONTROLLER_TYPES,
@@ -30,6 +31,7 @@ from experiments.scenario import (
     ControllerSpec,
     Event,
     FieldPath,
+    ParameterEvent,
     PlantSpec,
     Scenario,
     ScenarioError,
@@ -112,6 +114,7 @@ _TOP_KEYS = {
 }
 _PLANT_KEYS = {"parameter_set": False, "overrides": False, "v_min": False, "v_max": False}
 _EVENT_KEYS = {"at": True, "kind": True, "axis": True, "value": True, "duration": False}
+_PARAMETER_EVENT_KEYS = {"at": True, "kind": True, "values": True, "controllers": False}
 _CONTROLLER_KEYS = {"name": True, "type": True, "params": False, "label": False}
 
 
@@ -126,6 +129,8 @@ class _Validator:
     def __init__(self, source: str, lines: Mapping[FieldPath, int]):
         self.source = source
         self.lines = lines
+        #: Document path of each value of a ``parameters`` event: (event, name) -> path.
+        self.value_paths: dict[tuple[int, str], FieldPath] = {}
 
     def fail(self, path: FieldPath, reason: str, value: object = None) -> ScenarioError:
         return ScenarioError(self.source, _fmt(path), reason, line_of(self.lines, path), value)
@@ -201,8 +206,9 @@ class _Validator:
         plant = self.plant(top.get("plant", {}), ("plant",))
         x0 = self.vector(top.get("initial_state", [0.0] * 4), ("initial_state",), 4)
         r0 = self.vector(top.get("initial_setpoint", [0.0, 0.0]), ("initial_setpoint",), 2)
-        events = self.events(top.get("events", []), duration)
+        indexed = self.events(top.get("events", []), duration, Ts)
         controllers = self.controllers(top["controllers"])
+        self.targets(indexed, controllers)
         windows = self.windows(top["windows"], duration)
         refs: dict[str, str | None] = {}
         for key in ("table2_window", "zoom_window"):
@@ -214,13 +220,21 @@ class _Validator:
                 refs[key] = ref
             else:
                 refs[key] = None
-        return Scenario(
+        scenario = Scenario(
             name=name, description=description, duration=duration, Ts=Ts, plant=plant,
             initial_state=(x0[0], x0[1], x0[2], x0[3]), initial_setpoint=(r0[0], r0[1]),
-            events=events, controllers=controllers, windows=windows,
+            events=tuple(sorted((ev for _, ev in indexed), key=lambda e: e.at)),
+            controllers=controllers, windows=windows,
             table2_window=refs["table2_window"], zoom_window=refs["zoom_window"],
             source=self.source, lines=dict(self.lines),
         )
+        changes = [(i, ev) for i, ev in indexed if isinstance(ev, ParameterEvent)]
+        if not changes:
+            return scenario
+        from experiments.runner import build_controller  # builds the controllers to check
+
+        return typed_events(scenario, changes, lambda spec: build_controller(spec, scenario)[0],
+                            self.value_paths)
 
     def plant(self, value: object, path: FieldPath) -> PlantSpec:
         spec = self.mapping(value, path, _PLANT_KEYS)
@@ -249,20 +263,26 @@ class _Validator:
                                                          f" > v_min ({v_min[i]!r})")
         return PlantSpec(parameter_set=pset, overrides=overrides, v_min=v_min, v_max=v_max)
 
-    def events(self, value: object, duration: float) -> tuple[Event, ...]:
+    def events(self, value: object, duration: float,
+               Ts: float) -> list[tuple[int, Event | ParameterEvent]]:
+        """The events with their index in the file, in the file's order."""
         if value is None:
-            return ()
+            return []
         if not isinstance(value, list):
             raise self.fail(("events",), f"expected a list of events, got {_typename(value)}")
-        out = []
+        out: list[tuple[int, Event | ParameterEvent]] = []
         for i, raw in enumerate(value):
             path: FieldPath = ("events", i)
-            ev = self.mapping(raw, path, _EVENT_KEYS)
+            is_change = isinstance(raw, Mapping) and raw.get("kind") == "parameters"
+            ev = self.mapping(raw, path, _PARAMETER_EVENT_KEYS if is_change else _EVENT_KEYS)
             at = self.number(ev["at"], (*path, "at"), non_negative=True)
             if at >= duration:
                 raise self.fail((*path, "at"), f"{at!r} s is at or after the end of the scenario"
                                                f" (duration {duration!r} s)")
             kind = self.string(ev["kind"], (*path, "kind"), EVENT_KINDS)
+            if kind == "parameters":
+                out.append((i, self.parameter_event(ev, path, at, Ts)))
+                continue
             axis = self.string(ev["axis"], (*path, "axis"), AXES)
             val = self.number(ev["value"], (*path, "value"))
             dur: float | None = None
@@ -275,18 +295,88 @@ class _Validator:
             elif "duration" in ev:
                 raise self.fail((*path, "duration"), "only a disturbance has a duration"
                                                      " (a setpoint is held until the next one)")
-            out.append(Event(at=at, kind=kind, axis=axis, value=val, duration=dur))
+            out.append((i, Event(at=at, kind=kind, axis=axis, value=val, duration=dur)))
         # Two setpoints on the same axis at the same time would be ambiguous.
         seen: dict[tuple[float, str], int] = {}
-        for i, event in enumerate(out):
-            if event.kind == "setpoint":
+        for i, event in out:
+            if isinstance(event, Event) and event.kind == "setpoint":
                 key = (event.at, event.axis)
                 if key in seen:
                     raise self.fail(("events", i), f"second {event.axis} setpoint at"
                                                    f" {event.at!r} s (events[{seen[key]}] is"
                                                    " the first)")
                 seen[key] = i
-        return tuple(sorted(out, key=lambda e: e.at))
+        return out
+
+    def parameter_event(self, ev: Mapping[str, Any], path: FieldPath, at: float,
+                        Ts: float) -> ParameterEvent:
+        """A ``parameters`` event: on a sample; ``values`` a non-empty mapping of parameter
+        names (nested mappings flatten to dotted names, as in a ROS 2 parameter file)."""
+        steps = at / Ts
+        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+            raise self.fail((*path, "at"), f"a parameter change takes effect at a sample:"
+                                           f" {at!r} s is not a multiple of Ts={Ts!r} s", at)
+        raw = ev["values"]
+        if not isinstance(raw, Mapping) or not raw:
+            raise self.fail((*path, "values"), "expected a non-empty mapping of parameter:"
+                                               f" value, got {_typename(raw)}", raw)
+        values: dict[str, Any] = {}
+        index = path[-1]
+        assert isinstance(index, int)
+
+        def flatten(mapping: Mapping[Any, Any], prefix: str, at_path: FieldPath) -> None:
+            for key, value in mapping.items():
+                if not isinstance(key, str) or not key:
+                    raise self.fail(at_path, f"parameter names must be strings, got {key!r}")
+                name = f"{prefix}.{key}" if prefix else key
+                key_path: FieldPath = (*at_path, key)
+                if isinstance(value, Mapping):
+                    flatten(value, name, key_path)
+                    continue
+                if value is None or (isinstance(value, list) and any(
+                        isinstance(v, list | Mapping) or v is None for v in value)):
+                    raise self.fail(key_path, "expected a parameter value (a boolean, number,"
+                                              f" string or a list of one of them), got {value!r}",
+                                    value)
+                values[name] = value
+                self.value_paths[(index, name)] = key_path
+
+        flatten(raw, "", (*path, "values"))
+        controllers: tuple[str, ...] | None = None
+        if "controllers" in ev:
+            names = ev["controllers"]
+            if not isinstance(names, list) or not names:
+                raise self.fail((*path, "controllers"), "expected a non-empty list of the"
+                                                        " scenario's controller names", names)
+            for j, name in enumerate(names):
+                self.string(name, (*path, "controllers", j))
+                if name in names[:j]:
+                    raise self.fail((*path, "controllers", j), f"{name!r} listed twice", name)
+            controllers = tuple(names)
+        return ParameterEvent(at=at, values=values, controllers=controllers)
+
+    def targets(self, indexed: Sequence[tuple[int, Event | ParameterEvent]],
+                controllers: Sequence[ControllerSpec]) -> None:
+        """Each ``parameters`` event names controllers of the scenario, and no controller
+        has two changes at one time."""
+        known = [c.name for c in controllers]
+        seen: dict[tuple[float, str], int] = {}
+        for i, event in indexed:
+            if not isinstance(event, ParameterEvent):
+                continue
+            for j, name in enumerate(event.controllers or ()):
+                if name not in known:
+                    raise self.fail(("events", i, "controllers", j),
+                                    f"{name!r} is not a controller of this scenario"
+                                    f" (controllers: {', '.join(known)})", name)
+            for name in known:
+                if event.applies_to(name):
+                    if (event.at, name) in seen:
+                        raise self.fail(("events", i), f"second parameters event at"
+                                                       f" {event.at!r} s for {name}"
+                                                       f" (events[{seen[(event.at, name)]}] is"
+                                                       " the first): merge their values")
+                    seen[(event.at, name)] = i
 
     def controllers(self, value: object) -> tuple[ControllerSpec, ...]:
         if not isinstance(value, list) or not value:
