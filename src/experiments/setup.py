@@ -17,8 +17,8 @@ setup(
         ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
     ],
     install_requires=[
-        "setuptools", "heli_contract", "heli_sim", "epsac_controller", "lqr_controller",
-        "node_runtime",
+        "setuptools", "heli_contract", "heli_nodes", "heli_sim", "epsac_controller",
+        "lqr_controller", "node_runtime",
     ],
     zip_safe=True,
     maintainer="EPSAC helicopter maintainers",
@@ -32,6 +32,7 @@ setup(
     entry_points={
         "console_scripts": [
             "heli-experiments = experiments.cli:main",
+            "scenario_node = experiments.scenario_node:main",
         ],
     },
 )

@@ -5,7 +5,7 @@ its topics: at each sample ``t_k`` of sim time it publishes
 :meth:`ScenarioPlayer.messages_at` ``(k)``, which is both signals at ``t_0`` and then each
 one only when it changes, the same messages the in-process runner records in its bags.
 Its ROS 2 parameters (``config/scenario_node.yaml``) map to a scenario with
-:func:`scenario_from_parameters`.
+:func:`scenario_from_parameters`; :mod:`experiments.scenario_node` is that node.
 """
 
 from __future__ import annotations
@@ -16,16 +16,15 @@ from typing import Any
 
 from experiments.scenario import Scenario, ScenarioError, change_steps, scenario_signals
 from experiments.scenario_file import resolve_scenario
+from experiments.scenario_node_parameters import SCENARIO_NODE_PARAMETERS
 
 __all__ = ["NODE_PARAMETERS", "ScenarioPlayer", "load_node_parameters",
            "scenario_from_parameters"]
 
-#: Parameters of the scenario node: name -> (default, description).
+#: Parameters of the scenario node: name -> (default, description), from its table
+#: (:data:`experiments.scenario_node_parameters.SCENARIO_NODE_PARAMETERS`).
 NODE_PARAMETERS: Mapping[str, tuple[Any, str]] = {
-    "scenario": ("exp2_constrained",
-                 "shipped scenario name (smoke, exp1_lqr_vs_clipping, exp2_constrained) or a"
-                 " path to a scenario file"),
-}
+    row.name: (row.default, row.description) for row in SCENARIO_NODE_PARAMETERS}
 
 
 class ScenarioPlayer:
@@ -105,7 +104,8 @@ def _checked(params: Mapping[str, Any], source: str) -> dict[str, Any]:
             raise ScenarioError(source, str(name), "unknown parameter (known: "
                                 f"{', '.join(NODE_PARAMETERS)})", value=value)
         default = NODE_PARAMETERS[name][0]
-        if not isinstance(value, type(default)):
+        if not isinstance(value, type(default)) or isinstance(value, bool) != isinstance(
+                default, bool):
             raise ScenarioError(source, name, f"expected {type(default).__name__},"
                                 f" got {value!r}", value=value)
         out[name] = value

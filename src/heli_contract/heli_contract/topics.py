@@ -24,6 +24,7 @@ __all__ = [
     "DISTURBANCE",
     "JOINT_NAMES",
     "JOINT_STATES",
+    "LOOKAHEAD_QOS",
     "MOTOR_VOLTAGES",
     "SETPOINT",
     "TOPICS",
@@ -59,6 +60,12 @@ class Qos:
 #: subscriber (volatile: a lockstep loop acts on the current sample only), keep last 10,
 #: which is rclpy's default profile (``create_publisher(type, name, 10)``).
 CONTROL_QOS = Qos(depth=10, reliability="reliable", durability="volatile")
+
+#: ``setpoint`` and ``disturbance``: as :data:`CONTROL_QOS`, keeping 100 samples. In
+#: lockstep the scenario publishes up to ``lookahead`` samples ahead of the clock
+#: (``docs/graph.md``), so ``lookahead + 1`` messages can be in flight at once; the
+#: depth holds them without a drop for any ``lookahead`` up to 99.
+LOOKAHEAD_QOS = Qos(depth=100, reliability="reliable", durability="volatile")
 
 #: ``clock``: rclpy's own clock subscription (its ``TimeSource``): keep last 1, best
 #: effort, volatile. A reliable publisher serves it as well.
@@ -118,10 +125,10 @@ JOINT_STATES = Topic("joint_states", _JOINT_STATE, CONTROL_QOS, (
 MOTOR_VOLTAGES = Topic("motor_voltages", _FLOAT64_ARRAY, CONTROL_QOS, (
     Field("data", "V", ("V_mp", "V_my")),),
     "controller -> heli_sim: the command answering t_k, applied over [t_k, t_k+1)")
-SETPOINT = Topic("setpoint", _JOINT_STATE, CONTROL_QOS, (
+SETPOINT = Topic("setpoint", _JOINT_STATE, LOOKAHEAD_QOS, (
     _STAMP, _JOINTS, Field("position", "rad", ("theta_ref", "psi_ref"))),
     "scenario -> controller: the reference, at t_0 and on change, held in between")
-DISTURBANCE = Topic("disturbance", _FLOAT64_ARRAY, CONTROL_QOS, (
+DISTURBANCE = Topic("disturbance", _FLOAT64_ARRAY, LOOKAHEAD_QOS, (
     Field("data", "N·m", ("tau_pitch", "tau_yaw")),),
     "scenario -> heli_sim: torques added to eqs (13)-(14), at t_0 and on change, held")
 DIAGNOSTICS = Topic("diagnostics", "diagnostic_msgs/msg/DiagnosticArray", CONTROL_QOS, (

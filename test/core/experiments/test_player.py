@@ -10,6 +10,8 @@ import pytest
 from experiments.player import ScenarioPlayer, load_node_parameters, scenario_from_parameters
 from experiments.scenario import ScenarioError, scenario_signals
 from experiments.scenario_file import load_scenario
+from experiments.scenario_node_parameters import SCENARIO_NODE_PARAMETERS
+from heli_contract.parameters import defaults
 from heli_contract.validation import FieldError
 
 CONFIG = Path(__file__).resolve().parents[3] / "src" / "experiments" / "config"
@@ -41,7 +43,8 @@ def test_messages_are_sent_at_t0_and_on_change(scenario_dir):
 
 def test_parameter_file_maps_to_a_scenario():
     params = load_node_parameters(CONFIG / "scenario_node.yaml")
-    assert params == {"scenario": "exp2_constrained"}
+    assert params["scenario"] == "exp2_constrained"
+    assert params == defaults(SCENARIO_NODE_PARAMETERS)
     sc = scenario_from_parameters(params)
     assert sc.name == "exp2_constrained"
     assert np.isclose(sc.Ts, 0.01)
@@ -67,3 +70,21 @@ def test_refused_parameters_carry_their_name_and_value():
             scenario_from_parameters(params)
         assert isinstance(info.value, ScenarioError)
         assert (info.value.field, info.value.value) == (field, value)
+
+
+def test_the_parameter_file_lists_every_parameter_with_its_default():
+    """config/scenario_node.yaml equals the node's table: each row, its default."""
+    import yaml
+
+    doc = yaml.safe_load((CONFIG / "scenario_node.yaml").read_text(encoding="utf-8"))
+    assert doc == {"/**": {"ros__parameters": defaults(SCENARIO_NODE_PARAMETERS)}}
+    # Typed as the table: 10 is an integer, 10.0 a double (a ROS 2 parameter's type).
+    for row in SCENARIO_NODE_PARAMETERS:
+        assert type(doc["/**"]["ros__parameters"][row.name]) is type(row.default), row.name
+
+
+def test_node_parameter_types_are_checked():
+    with pytest.raises(ScenarioError, match="expected float"):
+        scenario_from_parameters({"scenario": "smoke", "wait_timeout": 10})
+    with pytest.raises(ScenarioError, match="expected int"):
+        scenario_from_parameters({"scenario": "smoke", "lookahead": True})

@@ -9,8 +9,11 @@ from heli_contract.topics import (
     CLOCK,
     CLOCK_QOS,
     CONTROL_QOS,
+    DISTURBANCE,
     JOINT_NAMES,
     JOINT_STATES,
+    LOOKAHEAD_QOS,
+    SETPOINT,
     TOPICS,
     bag_name,
 )
@@ -37,7 +40,12 @@ def test_qos_is_reliable_volatile_keep_last_except_the_clock() -> None:
     assert (CLOCK_QOS.reliability, CLOCK_QOS.durability, CLOCK_QOS.depth) == (
         "best_effort", "volatile", 1)
     assert CLOCK.qos is CLOCK_QOS
-    assert all(t.qos is CONTROL_QOS for t in TOPICS.values() if t is not CLOCK)
+    assert all(t.qos is CONTROL_QOS for t in TOPICS.values()
+               if t not in (CLOCK, SETPOINT, DISTURBANCE))
+    # The scenario's topics keep 100 samples (lockstep lookahead), otherwise the same.
+    assert SETPOINT.qos is DISTURBANCE.qos is LOOKAHEAD_QOS
+    assert (LOOKAHEAD_QOS.reliability, LOOKAHEAD_QOS.durability, LOOKAHEAD_QOS.history,
+            LOOKAHEAD_QOS.depth) == ("reliable", "volatile", "keep_last", 100)
 
 
 def test_fields_have_si_units_and_two_vectors_name_their_entries() -> None:
