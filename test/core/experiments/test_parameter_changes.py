@@ -12,18 +12,19 @@ from epsac_controller import EpsacController
 from experiments.parameter_changes import changed_fields, parameter_value, scheduled_changes
 from experiments.runner import build_controller, run_controller
 from experiments.scenario import ParameterEvent, ScenarioError
-from experiments.scenario_file import load_scenario, parse_scenario, scenario_from_mapping
+from experiments.scenario_file import (
+    load_scenario,
+    parse_scenario,
+    resolve_scenario,
+    scenario_from_mapping,
+)
 from heli_contract.validation import FieldError
 from lqr_controller import LqrController
 
 
 @pytest.fixture(scope="module")
-def switch(request):
-    from pathlib import Path
-
-    path = (Path(__file__).resolve().parents[3] / "src" / "experiments" / "config"
-            / "scenarios" / "switch_strategy.yaml")
-    return load_scenario(path)
+def switch():
+    return resolve_scenario("switch_strategy")
 
 
 @pytest.fixture(scope="module")

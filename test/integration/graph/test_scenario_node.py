@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 
 from experiments.player import ScenarioPlayer
 from experiments.scenario_file import load_scenario, resolve_scenario
@@ -22,21 +23,18 @@ from heli_nodes.messages import make_diagnostic_array, read_float_array, read_jo
 TS_NS = 10_000_000  # the scenarios' Ts = 0.01 s
 
 #: A short scenario with a strategy switch at 0.1 s (sample 10) for one of two controllers.
-SWITCH = """\
-name: tiny_switch
-duration: 0.3
-Ts: 0.01
-events:
-  - {at: 0.05, kind: setpoint, axis: yaw, value: 0.2}
-  - {at: 0.1, kind: parameters, values: {strategy: selfish, N2: [12, 12]},
-     controllers: [epsac]}
-  - {at: 0.2, kind: disturbance, axis: pitch, value: 0.01, duration: 0.05}
-controllers:
-  - {name: lqr, type: lqr}
-  - {name: epsac, type: epsac, params: {constraints: constrained}}
-windows:
-  all: [0.0, 0.3]
-"""
+SWITCH: dict[str, Any] = {
+    "name": "tiny_switch", "duration": 0.3, "Ts": 0.01,
+    "events": [
+        {"at": 0.05, "kind": "setpoint", "axis": "yaw", "value": 0.2},
+        {"at": 0.1, "kind": "parameters", "controllers": ["epsac"],
+         "values": {"strategy": "selfish", "N2": [12, 12]}},
+        {"at": 0.2, "kind": "disturbance", "axis": "pitch", "value": 0.01, "duration": 0.05},
+    ],
+    "controllers": [{"name": "lqr", "type": "lqr"},
+                    {"name": "epsac", "type": "epsac", "params": {"constraints": "constrained"}}],
+    "windows": {"all": [0.0, 0.3]},
+}
 CHANGE_K = 10
 
 
@@ -230,7 +228,7 @@ def test_lockstep_publishes_every_sample_ahead_of_the_clock_and_exits_0(procs, p
 @pytest.fixture
 def switch_file(tmp_path: Path) -> Path:
     path = tmp_path / "tiny_switch.yaml"
-    path.write_text(SWITCH, encoding="utf-8")
+    path.write_text(yaml.safe_dump(SWITCH, sort_keys=False), encoding="utf-8")
     return path
 
 
