@@ -5,7 +5,10 @@ Modules, from input to output:
 
 - :mod:`~experiments.scenario`: what a scenario is, and its held signals;
 - :mod:`~experiments.scenario_file`: scenario files, their validator, shipped scenarios;
+- :mod:`~experiments.parameter_changes`: scheduled parameter changes, checked and applied;
 - :mod:`~experiments.player`: what a scenario node publishes, and its parameters;
+- :mod:`~experiments.scenario_node` (:mod:`~experiments.scenario_pacing`,
+  :mod:`~experiments.scenario_node_parameters`): the scenario node of the graph;
 - :mod:`~experiments.runner`: deterministic closed-loop runs of the cores, in process;
 - :mod:`~experiments.bag` (:mod:`~experiments.bag_writer`, :mod:`~experiments.bag_raw`,
   :mod:`~experiments.bag_decode`, :mod:`~experiments.bag_reader`,
