@@ -103,6 +103,7 @@ class ScenarioNode(rt.Node):
 
         self._started = time.monotonic()
         self._matched = (0, 0)  # subscribers of setpoint, disturbance when last checked
+        self._subscribed = False  # both topics have had a subscriber
         self._service_seen = False
         self._waiting: tuple[str, float] | None = None  # what it waits for, since when
         self._request: tuple[int, Any, float] | None = None  # (k, future, sent at)
@@ -163,6 +164,7 @@ class ScenarioNode(rt.Node):
                    self.disturbance_pub.get_subscription_count())
         grew = matched[0] > self._matched[0] or matched[1] > self._matched[1]
         self._matched = matched
+        self._subscribed = self._subscribed or (matched[0] > 0 and matched[1] > 0)
         if grew and self.pacer.lockstep:
             for k in self.pacer.resend_window():
                 self._publish(k)
@@ -173,9 +175,10 @@ class ScenarioNode(rt.Node):
 
     # -- the schedule ------------------------------------------------------------------
     def _ready(self) -> bool:
-        """Lockstep: publish nothing before both topics have a subscriber (volatile
-        topics: a message before the match would be lost)."""
-        return not self.pacer.lockstep or (self._matched[0] > 0 and self._matched[1] > 0)
+        """Lockstep: publish nothing before both topics have had a subscriber (volatile
+        topics: a message before the match would be lost; one who comes later gets the
+        samples it needs again, :meth:`_check`)."""
+        return not self.pacer.lockstep or self._subscribed
 
     def _pump(self) -> None:
         if self._ending:
@@ -190,7 +193,8 @@ class ScenarioNode(rt.Node):
 
     def _send_due_change(self) -> None:
         due = self.pacer.change_due()
-        if due is not None and self._request is None and self._service_seen:
+        if due is not None and self._request is None and self.client.service_is_ready():
+            self._service_seen = True
             self._send_change(due)
 
     def _publish(self, k: int) -> None:
@@ -269,17 +273,21 @@ class ScenarioNode(rt.Node):
                            f" t = {k * self.scenario.Ts:g} s")
             return
         awaited = self.pacer.waiting_for_answer()
-        if awaited is None:
+        due = self.pacer.change_due()
+        if awaited is not None:
+            what = f"no diagnostics from {self.controller_node} stamped" \
+                   f" t = {awaited * self.scenario.Ts:g} s (its answer to sample {awaited}," \
+                   f" before the parameter change at sample {awaited + 1})"
+        elif due is not None:  # due, but the service is gone (a restarting controller)
+            what = f"no service {self.service_name} for the parameter change at" \
+                   f" t = {due * self.scenario.Ts:g} s"
+        else:
             self._waiting = None
             return
-        what = f"answer {awaited}"
         if self._waiting is None or self._waiting[0] != what:
             self._waiting = (what, now)
         elif now - self._waiting[1] > self.wait_timeout:
-            self._fail(f"no diagnostics from {self.controller_node} stamped"
-                       f" t = {awaited * self.scenario.Ts:g} s (its answer to sample"
-                       f" {awaited}, before the parameter change at sample {awaited + 1})"
-                       f" within {self.wait_timeout:g} s of the last progress")
+            self._fail(f"{what} within {self.wait_timeout:g} s of the last progress")
 
     # -- the end -----------------------------------------------------------------------
     def _finish(self) -> None:
