@@ -12,6 +12,8 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>heli_contract</exec_depend>
+  <exec_depend>heli_nodes</exec_depend>  <!-- the node binding of the controller interface -->
+  <exec_depend>node_runtime</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <test_depend>heli_sim</test_depend>  <!-- the closed-loop tests run the plant -->

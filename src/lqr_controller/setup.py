@@ -15,7 +15,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
     ],
-    install_requires=["setuptools", "heli_contract"],
+    install_requires=["setuptools", "heli_contract", "heli_nodes", "node_runtime"],
     zip_safe=True,
     maintainer="EPSAC helicopter maintainers",
     maintainer_email="maintainers@epsac-heli.invalid",
@@ -27,7 +27,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-
+            "lqr_node = lqr_controller.node:main",
         ],
     },
 )

@@ -1,9 +1,18 @@
-# EPSAC controller parameters: the paper's tuning (Section III), ROS 2 parameter file.
-# Names mirror epsac_controller.EpsacConfig fields (EpsacConfig.from_parameters reads
-# the flattened names, e.g. "model_num.theta.v_mp"); units SI, angles in rad.
-# test/core/epsac_controller/test_config.py checks that this file equals EpsacConfig().
+# epsac_node's parameters: the paper's tuning (Section III), ROS 2 parameter file
+# (epsac_node --ros-args --params-file epsac.yaml). The controller's names mirror
+# epsac_controller.EpsacConfig fields (EpsacConfig.from_parameters reads the flattened
+# names, e.g. "model_num.theta.v_mp"); units SI, angles in rad; descriptions and which
+# are read-only: epsac_node --help, docs/controllers.md. Tests check that this file
+# equals the node's parameter table (test/integration/heli_nodes/test_parameter_tables.py)
+# and its controller part EpsacConfig() (test/core/epsac_controller/test_config.py).
 /**:
   ros__parameters:
+    # the controller node's own parameters (heli_nodes.controller_node.NODE_PARAMETERS)
+    mode: lockstep              # lockstep | realtime (docs/graph.md); read-only
+    setpoint_buffer: 1000       # lockstep: setpoints held by stamp
+    warn_samples: 100           # answers at WARN level after a dropped message
+    log_throttle: 5.0           # s between two log lines about dropped messages of a topic
+    # the controller's parameters
     strategy: solidary          # solidary | selfish
     constraints: clipping       # clipping | constrained
     Ts: 0.01                    # s

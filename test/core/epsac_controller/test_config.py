@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from epsac_controller import EpsacConfig, EpsacController
+from epsac_controller.parameters import PARAMETERS
 from heli_contract import paper
 
 
@@ -127,7 +128,9 @@ def test_parameter_file_is_the_default_config(repo_root):
             else:
                 yield f"{prefix}{k}", v
 
-    assert EpsacConfig.from_parameters(dict(flatten(params))) == EpsacConfig()
+    controller = {row.name for row in PARAMETERS}  # the rest are the node's own
+    flat = {k: v for k, v in flatten(params) if k in controller}
+    assert EpsacConfig.from_parameters(flat) == EpsacConfig()
 
 
 def test_controller_refuses_a_non_config():

@@ -10,6 +10,7 @@ import yaml
 from heli_sim import HeliPlant, parameter_set
 from lqr_controller import LqrConfig, LqrController
 from lqr_controller.design import augmented_continuous, augmented_discrete
+from lqr_controller.parameters import PARAMETERS
 
 
 def _hamiltonian_gain(A, B, Q, R):
@@ -148,7 +149,8 @@ def test_bad_state_is_refused_and_reconfigure_keeps_integrators():
 
 def test_parameter_file_and_round_trip(repo_root):
     params = yaml.safe_load((repo_root / "src/lqr_controller/config/lqr.yaml").read_text())
-    params = params["/**"]["ros__parameters"]
+    controller = {row.name for row in PARAMETERS}  # the rest are the node's own
+    params = {k: v for k, v in params["/**"]["ros__parameters"].items() if k in controller}
     assert LqrConfig.from_parameters(params) == LqrConfig()
     cfg = LqrConfig(design="continuous", anti_windup=True)
     assert LqrConfig.from_parameters(cfg.as_parameters()) == cfg
