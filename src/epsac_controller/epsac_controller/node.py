@@ -4,7 +4,6 @@ controller binding :class:`heli_nodes.controller_node.ControllerNode` given the
 
 from __future__ import annotations
 
-import node_runtime as rt
 from epsac_controller.config import EpsacConfig
 from epsac_controller.parameters import PARAMETERS
 from heli_nodes.controller_node import ControllerNode
@@ -14,10 +13,11 @@ __all__ = ["EpsacNode", "main"]
 
 class EpsacNode(ControllerNode, controller_type="epsac", config_table=PARAMETERS,
                 config_class=EpsacConfig):
-    """MIMO EPSAC (solidary | selfish, clipping | constrained): answers each joint_states
-    with motor_voltages and diagnostics, using the setpoint of its sample (docs/graph.md).
-    Every parameter may change while the loop runs, except the read-only ones."""
+    """MIMO EPSAC: solidary or selfish strategy (eqs 5-10), clipping or constrained inputs
+    (eqs 11-12). Answers each joint_states (the angles) with motor_voltages and
+    diagnostics, using the setpoint of its sample (docs/graph.md). Every parameter may
+    change while the loop runs, except the read-only ones."""
 
 
-def main(args: list[str] | None = None) -> int:
-    return rt.run_node(EpsacNode, args)
+#: The ``console_scripts`` entry point: runs the node until shutdown (exit status).
+main = EpsacNode.main

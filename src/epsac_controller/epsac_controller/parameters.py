@@ -3,10 +3,10 @@
 parameter file ``config/epsac.yaml`` and the parameter table of ``docs/controllers.md``.
 
 Defaults are ``EpsacConfig()``'s (the paper's tuning), read from the class, not written
-here. Ranges exist for scalars only (ROS 2 descriptors range no arrays) and are
-closed (a float range cannot say "> 0": its ends are inclusive, matched with a
-tolerance); any other rule is in the description and :class:`EpsacConfig` enforces it (a refusal names the
-parameter and why). Read-only: ``Ts`` (the sample period of the whole graph) and the
+here. Ranges exist for scalars only (ROS 2 descriptors range no arrays) and are closed
+(a float range cannot say "> 0": its ends are inclusive, matched with a tolerance); any
+other rule is in the description and :class:`EpsacConfig` enforces it (a refusal names
+the parameter and why). Read-only: ``Ts`` (the sample period of the whole graph) and the
 channel names (they name the nested parameters); every other field may change while the
 loop runs, bumplessly (``EpsacController.reconfigure``; a model change restarts the
 model).

@@ -7,6 +7,8 @@ reads the parameters, ``from_parameters``)::
                     config_class=EpsacConfig):
         \"\"\"What ``epsac_node --help`` says.\"\"\"
 
+    main = EpsacNode.main   # the console script's entry point
+
 The node declares :data:`NODE_PARAMETERS` and the controller's rows (``-p`` and
 ``--params-file`` override them), builds the controller with
 :func:`~heli_contract.controller.make_controller`, subscribes ``joint_states`` and
@@ -160,6 +162,11 @@ class ControllerNode(rt.Node):
         self.get_logger().info(
             f"{self.CONTROLLER_TYPE} controller in {self._loop.mode} mode: answering "
             f"{JOINT_STATES.name} and {SETPOINT.name} on {MOTOR_VOLTAGES.name}")
+
+    @classmethod
+    def main(cls, args: list[str] | None = None) -> int:
+        """The node executable's ``main``: :func:`node_runtime.run_node` of this class."""
+        return rt.run_node(cls, args)
 
     @property
     def controller(self) -> Controller:

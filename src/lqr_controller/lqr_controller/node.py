@@ -5,7 +5,6 @@ its parameters (:mod:`lqr_controller.parameters`)."""
 
 from __future__ import annotations
 
-import node_runtime as rt
 from heli_nodes.controller_node import ControllerNode
 from lqr_controller.config import LqrConfig
 from lqr_controller.parameters import PARAMETERS
@@ -16,9 +15,8 @@ __all__ = ["LqrNode", "main"]
 class LqrNode(ControllerNode, controller_type="lqr", config_table=PARAMETERS,
               config_class=LqrConfig):
     """LQR with integral action (eqs 16-17): answers each joint_states (angles and rates)
-    with motor_voltages and diagnostics, using the setpoint of its sample (docs/graph.md).
-    Every parameter may change while the loop runs, except the read-only ones."""
+    with motor_voltages and diagnostics, using the setpoint of its sample (docs/graph.md)."""
 
 
-def main(args: list[str] | None = None) -> int:
-    return rt.run_node(LqrNode, args)
+#: The ``console_scripts`` entry point: runs the node until shutdown (exit status).
+main = LqrNode.main
