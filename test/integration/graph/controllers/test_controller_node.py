@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import re
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -19,10 +20,13 @@ from heli_contract.controller import make_controller
 from heli_contract.diagnostics import LEVEL_OK, LEVEL_WARN
 from heli_sim import HeliPlant, parameter_set
 
-from .conftest import ControllerDriver, t_ns
-
+TS_NS = 10_000_000  # the sample stamps of Ts = 0.01 s, as the driver stamps them
 EXECUTABLES = {"epsac": ("epsac_controller", "epsac_node"),
                "lqr": ("lqr_controller", "lqr_node")}
+
+
+def t_ns(k: int) -> int:
+    return k * TS_NS
 
 
 def setpoint_at(k: int) -> list[float]:
@@ -42,7 +46,7 @@ class Loop:
     """The plant and an in-process twin of the node's controller, stepped with the
     node's answers: the in-process closed loop the node must reproduce."""
 
-    def __init__(self, driver: ControllerDriver, controller: str, fields: dict[str, Any]):
+    def __init__(self, driver: Any, controller: str, fields: dict[str, Any]):
         self.driver = driver
         self.twin = make_controller(controller, fields)
         self.plant = HeliPlant(parameter_set("identified"))
@@ -50,6 +54,7 @@ class Loop:
         self.diffs: list[float] = []
         self.statuses: list[Any] = []
         self.samples: list[tuple[np.ndarray, np.ndarray, list[float]]] = []
+        self.latencies: list[float] = []  # s from publishing a sample to its answer
 
     def measurement(self) -> tuple[np.ndarray, np.ndarray]:
         return self.plant.measure(), self.plant.state[2:]
@@ -66,7 +71,9 @@ class Loop:
             position, velocity = self.measurement()
             setpoint = setpoint_at(self.k)
             self.samples.append((position, velocity, setpoint))
+            sent = time.perf_counter()
             command, status = self.driver.answer(self.k, position, velocity, setpoint)
+            self.latencies.append(time.perf_counter() - sent)
             expected = self.twin_step(position, velocity, setpoint)
             self.diffs.append(float(np.max(np.abs(command - expected))))
             assert np.max(np.abs(command - expected)) <= 1e-12, (self.k, command, expected)
@@ -120,8 +127,10 @@ def test_lockstep_commands_equal_the_in_process_controller(procs, driver, contro
     driver.wait_connected()
     loop = Loop(driver, controller, fields)
     loop.run(150)
+    ms = np.array(loop.latencies) * 1e3
     print(f"{controller} {fields}: 150 samples, largest |node - in-process| = "
-          f"{max(loop.diffs):.3g} V")
+          f"{max(loop.diffs):.3g} V; setpoint + state -> command round trip median "
+          f"{np.median(ms):.2f} ms, p99 {np.percentile(ms, 99):.2f} ms")
     last = loop.statuses[-1].values
     assert last["controller"] == controller and last["mode"] == "lockstep"
     assert int(last["answered"]) == 150 and int(last["step"]) == 150
@@ -236,7 +245,7 @@ def _bad_states(position: np.ndarray, velocity: np.ndarray) -> list[tuple[str, A
 
 
 def test_bad_joint_states_are_counted_dropped_and_reported(procs, driver):
-    proc = start(procs, "epsac")
+    proc = start(procs, "epsac", "log_throttle:=3600.0")
     driver.wait_connected()
     loop = Loop(driver, "epsac", {})
     loop.run(3)
@@ -250,6 +259,7 @@ def test_bad_joint_states_are_counted_dropped_and_reported(procs, driver):
         assert reason in status.values["last_drop"] and reason in status.message
     assert int(loop.statuses[-1].values["answered"]) == loop.k
     proc.wait_for("dropped a joint_states message: position: values must be finite")
+    assert len(proc.matching("dropped a joint_states message")) == 1  # one per log_throttle
     assert proc.popen.poll() is None
 
 

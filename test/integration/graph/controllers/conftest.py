@@ -1,4 +1,5 @@
-"""Fixtures of the graph tests: the test process as a node of the harness's graph.
+"""Fixtures of the controller nodes' tests: the test process as a node of the harness's
+graph.
 
 :class:`ControllerDriver` plays the simulator and the scenario towards one controller
 node: it publishes stamped ``setpoint`` and ``joint_states`` and collects the
