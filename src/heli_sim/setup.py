@@ -15,7 +15,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
     ],
-    install_requires=["setuptools", "heli_contract"],
+    install_requires=["setuptools", "heli_contract", "heli_nodes", "node_runtime"],
     zip_safe=True,
     maintainer="EPSAC helicopter maintainers",
     maintainer_email="maintainers@epsac-heli.invalid",
@@ -28,6 +28,7 @@ setup(
     entry_points={
         "console_scripts": [
             "heli_model = heli_sim.cli:main",
+            "heli_sim_node = heli_sim.node:main",
         ],
     },
 )

@@ -214,6 +214,35 @@ class HeliPlant:
         self._k = 0
         self._applied = (0.0, 0.0)
 
+    def reconfigure(self, config: PlantConfig) -> None:
+        """Use ``config`` from the next step and measurement on, keeping the state, the
+        time and the noise stream.
+
+        The limits, end stops and sensor options may change; ``Ts``, ``substeps`` and
+        ``seed`` define the sampling grid and the noise stream of a run and may not. The
+        check comes first: a refused configuration leaves the plant as it was.
+
+        Raises:
+            TypeError: ``config`` is not a :class:`PlantConfig`.
+            FieldError: ``Ts``, ``substeps`` or ``seed`` differ from the current ones,
+                or the current pitch lies outside the new ``pitch_limits``.
+        """
+        if not isinstance(config, PlantConfig):
+            raise TypeError(f"config: expected PlantConfig, got {type(config).__name__}")
+        for name in ("Ts", "substeps", "seed"):
+            old, new = getattr(self._config, name), getattr(config, name)
+            if new != old:
+                raise FieldError(name, f"{name}: cannot change while the plant runs "
+                                       f"(is {old!r}, asked {new!r})", new)
+        lim = config.pitch_limits
+        if lim is not None and not lim[0] <= self._x[0] <= lim[1]:
+            raise FieldError("pitch_limits", f"pitch_limits: the pitch is {self._x[0]} rad, "
+                                             f"outside the new stops {lim}", lim)
+        self._step = make_rk4_step(self._params, config.Ts, config.substeps, lim)
+        self._vmin0, self._vmin1 = config.v_min
+        self._vmax0, self._vmax1 = config.v_max
+        self._config = config
+
     def saturate(self, v: ArrayLike) -> FloatArray:
         """``v`` clipped to ``[v_min, v_max]`` (does not step)."""
         clipped: FloatArray = np.clip(

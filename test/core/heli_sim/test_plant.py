@@ -250,3 +250,52 @@ def test_quantisation_then_noise() -> None:
     y = np.array([plant.measure() for _ in range(2000)])
     assert np.all(y[:, 1] == pytest.approx(0.46))  # no yaw noise: the count only
     assert y[:, 0].mean() == pytest.approx(0.12, abs=1e-4)  # noise around the count
+
+
+# -- reconfigure (the simulator node's parameter changes) ---------------------------------
+
+
+def test_reconfigure_keeps_state_time_and_noise_stream() -> None:
+    config = PlantConfig(noise_std=(0.01, 0.01), seed=5)
+    a = HeliPlant(P, config, x0=[0.1, 0.2, 0.0, 0.0])
+    b = HeliPlant(P, config, x0=[0.1, 0.2, 0.0, 0.0])
+    for plant in (a, b):
+        plant.step((15.0, -5.0))
+        plant.measure()
+    a.reconfigure(config.replace(v_max=(12.0, 10.0), encoder_resolution=(1e-3, 1e-3)))
+    assert a.k == b.k == 1 and a.state.tolist() == b.state.tolist()
+    a.step((15.0, -5.0))
+    assert a.applied.tolist() == [12.0, -5.0]  # the new limit, from this step on
+    # the same run built with the new sensor from the start, given the clipped voltage
+    c = HeliPlant(P, config.replace(encoder_resolution=(1e-3, 1e-3)), x0=[0.1, 0.2, 0.0, 0.0])
+    c.step((15.0, -5.0))
+    c.measure()
+    c.step((12.0, -5.0))
+    assert a.state.tolist() == c.state.tolist()
+    assert a.measure().tolist() == c.measure().tolist()  # the noise stream went on
+
+
+def test_reconfigure_enables_end_stops_from_the_next_step() -> None:
+    plant = HeliPlant(P, PlantConfig(), x0=[0.0, 0.0, 0.0, 0.0])
+    plant.reconfigure(PlantConfig(pitch_limits=(-0.05, 0.05)))
+    for _ in range(100):
+        plant.step((20.0, 0.0))
+    assert plant.state[0] == 0.05
+
+
+@pytest.mark.parametrize(("change", "field"), [
+    ({"Ts": 0.02}, "Ts"), ({"substeps": 4}, "substeps"), ({"seed": 9}, "seed"),
+    ({"pitch_limits": (0.2, 0.5)}, "pitch_limits"),  # the arm is at 0.1 rad: outside
+])
+def test_reconfigure_refuses_what_cannot_change_and_changes_nothing(change: dict,
+                                                                    field: str) -> None:
+    config = PlantConfig(seed=1, v_max=(15.0, 10.0))
+    plant = HeliPlant(P, config, x0=[0.1, 0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match=rf"^{field}: ") as err:
+        plant.reconfigure(config.replace(v_max=(20.0, 10.0), **change))
+    assert err.value.field == field  # type: ignore[attr-defined]
+    assert plant.config is config
+    plant.step((20.0, 0.0))
+    assert plant.applied.tolist() == [15.0, 0.0]
+    with pytest.raises(TypeError, match="config: expected PlantConfig"):
+        plant.reconfigure({"v_max": (1.0, 1.0)})  # type: ignore[arg-type]
