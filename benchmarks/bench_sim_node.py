@@ -37,12 +37,6 @@ from typing import Any
 TS_NS = 10_000_000
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _router() -> Any:
     """A Zenoh router in this process on a free loopback port, and this process's
     environment pointed at it (a private domain): nothing else on the machine is seen."""
@@ -50,14 +44,16 @@ def _router() -> Any:
 
     from node_runtime.embedded.session import router_config, write_session_config_file
 
-    port = _free_port()
-    tmp = Path(tempfile.mkdtemp(prefix="bench_sim_node_"))
-    config = write_session_config_file(tmp / "session.json5", [f"tcp/127.0.0.1:{port}"],
-                                       listen=["tcp/127.0.0.1:0"])
-    os.environ.update({"ZENOH_SESSION_CONFIG_URI": str(config), "NODE_RUNTIME": "embedded",
-                       "ROS_DOMAIN_ID": str(150 + os.getpid() % 50),
-                       "ZENOH_ROUTER_CHECK_ATTEMPTS": "-1"})
-    return zenoh.open(router_config([f"tcp/127.0.0.1:{port}"], env={}))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        endpoint = f"tcp/127.0.0.1:{s.getsockname()[1]}"
+    config = Path(tempfile.mkdtemp(prefix="bench_sim_node_")) / "session.json5"
+    write_session_config_file(config, [endpoint], listen=["tcp/127.0.0.1:0"])
+    os.environ["ZENOH_SESSION_CONFIG_URI"] = str(config)
+    os.environ["NODE_RUNTIME"] = "embedded"
+    os.environ["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 50)
+    os.environ["ZENOH_ROUTER_CHECK_ATTEMPTS"] = "-1"  # the router is ours, already up
+    return zenoh.open(router_config([endpoint], env={}))
 
 
 def _stats(us: list[float]) -> str:

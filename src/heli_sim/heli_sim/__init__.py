@@ -10,6 +10,12 @@ The core (this package's modules, numpy/scipy only, no middleware):
 - :mod:`heli_sim.plant`: :class:`HeliPlant` (saturation, end stops, quantisation, noise)
   and :class:`PlantConfig`.
 
+The simulator node on top of it: :mod:`heli_sim.sim_loop` (the step loop of the graph's
+lockstep and real-time modes, pure), :mod:`heli_sim.latency`, :mod:`heli_sim.sim_status`
+(its diagnostics), :mod:`heli_sim.node_parameters` (the node's parameter table) and
+:mod:`heli_sim.node` (``heli_sim_node``, the only module using the middleware, through
+``node_runtime``; ``docs/graph.md``).
+
 The paper's printed numbers come from :mod:`heli_contract.paper`. Model, parameters and
 the numbers quoted about them: ``docs/model.md``.
 """

@@ -18,56 +18,42 @@ __all__ = ["LatencyStats"]
 
 
 class LatencyStats:
-    """Latencies in seconds: count, mean and max over all, p50/p99 over the last
+    """Latencies in seconds: count, sum and max over all, p50/p99 over the last
     ``window`` recorded.
 
     Args:
         window: How many of the most recent latencies the percentiles are taken over
             (>= 1).
+
+    Attributes:
+        count: Latencies recorded since the start.
+        total_s: Their sum, s.
+        max_s: The largest, s (NaN before the first).
+        window: The size of the percentile window.
     """
 
     def __init__(self, window: int = 1024) -> None:
         if isinstance(window, bool) or not isinstance(window, int) or window < 1:
             raise ValueError(f"window: expected an integer >= 1, got {window!r}")
         self._ring = array("d", bytes(8 * window))
-        self._window = window
-        self._count = 0
-        self._sum = 0.0
-        self._max = -math.inf
-
-    @property
-    def count(self) -> int:
-        """Latencies recorded since the start."""
-        return self._count
-
-    @property
-    def window(self) -> int:
-        """Size of the percentile window."""
-        return self._window
-
-    @property
-    def max(self) -> float:
-        """The largest latency recorded (NaN before the first)."""
-        return self._max if self._count else math.nan
-
-    @property
-    def mean(self) -> float:
-        """The mean of every latency recorded (NaN before the first)."""
-        return self._sum / self._count if self._count else math.nan
+        self.window = window
+        self.count = 0
+        self.total_s = 0.0
+        self.max_s = math.nan
 
     def record(self, seconds: float) -> None:
         """Add one latency (s)."""
-        self._ring[self._count % self._window] = seconds
-        self._count += 1
-        self._sum += seconds
-        if seconds > self._max:
-            self._max = seconds
+        self._ring[self.count % self.window] = seconds
+        if self.count == 0 or seconds > self.max_s:
+            self.max_s = seconds
+        self.count += 1
+        self.total_s += seconds
 
     def recent(self) -> np.ndarray:
         """The latencies of the window, oldest first (a copy)."""
         ring = np.frombuffer(self._ring, dtype=np.float64)
-        n = min(self._count, self._window)
-        start = self._count % self._window if self._count > self._window else 0
+        n = min(self.count, self.window)
+        start = self.count % self.window if self.count > self.window else 0
         return np.roll(ring, -start)[:n].copy()
 
     def percentile(self, q: float) -> float:
@@ -78,9 +64,10 @@ class LatencyStats:
 
     def summary(self) -> dict[str, float | int]:
         """``latency_count``, ``latency_p50_s``, ``latency_p99_s`` (over the window),
-        ``latency_mean_s`` and ``latency_max_s`` (over all)."""
+        ``latency_mean_s`` and ``latency_max_s`` (over all); NaN where there is none."""
         values = self.recent()
         p50, p99 = (np.percentile(values, [50.0, 99.0]).tolist() if values.size
                     else (math.nan, math.nan))
-        return {"latency_count": self._count, "latency_p50_s": p50, "latency_p99_s": p99,
-                "latency_mean_s": self.mean, "latency_max_s": self.max}
+        mean = self.total_s / self.count if self.count else math.nan
+        return {"latency_count": self.count, "latency_p50_s": p50, "latency_p99_s": p99,
+                "latency_mean_s": mean, "latency_max_s": self.max_s}

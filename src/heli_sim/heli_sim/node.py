@@ -138,33 +138,29 @@ class HeliSimNode(rt.Node):
     # -- subscriptions: the lockstep critical path -----------------------------------
 
     def _on_command(self, msg: Any) -> None:
+        self._receive(msg, True)
+
+    def _on_disturbance(self, msg: Any) -> None:
+        self._receive(msg, False)
+
+    def _receive(self, msg: Any, command: bool) -> None:
+        """Check a ``motor_voltages`` (``command``) or ``disturbance`` message, offer it
+        to the loop, and in lockstep step at once when it completes the sample."""
         now = time.monotonic()
         loop = self._loop
+        topic = MOTOR_VOLTAGES.name if command else DISTURBANCE.name
         try:
             sample = read_float_array(msg)
         except MessageError as err:
-            self._dropped(MOTOR_VOLTAGES.name, loop.drop_malformed(MOTOR_VOLTAGES.name), err)
+            self._dropped(topic, loop.drop_malformed(topic), err)
             return
-        reason = loop.offer_command(sample.stamp_ns, sample.values, now)
+        reason = (loop.offer_command(sample.stamp_ns, sample.values, now) if command
+                  else loop.offer_disturbance(sample.stamp_ns, sample.values))
         if reason is None:
             if self._lockstep and loop.ready:
                 self._send(loop.step(now))
         elif reason in _LOGGED:
-            self._dropped(MOTOR_VOLTAGES.name, reason, sample.stamp_ns)
-
-    def _on_disturbance(self, msg: Any) -> None:
-        loop = self._loop
-        try:
-            sample = read_float_array(msg)
-        except MessageError as err:
-            self._dropped(DISTURBANCE.name, loop.drop_malformed(DISTURBANCE.name), err)
-            return
-        reason = loop.offer_disturbance(sample.stamp_ns, sample.values)
-        if reason is None:
-            if self._lockstep and loop.ready:
-                self._send(loop.step(time.monotonic()))
-        elif reason in _LOGGED:
-            self._dropped(DISTURBANCE.name, reason, sample.stamp_ns)
+            self._dropped(topic, reason, sample.stamp_ns)
 
     def _dropped(self, topic: str, reason: str, detail: object) -> None:
         what = f"stamp {detail} ns" if isinstance(detail, int) or detail is None else detail

@@ -49,6 +49,7 @@ __all__ = [
     "DUPLICATE",
     "FUTURE",
     "LATE",
+    "LATENCY_WINDOW",
     "LOCKSTEP",
     "MALFORMED",
     "MODES",
@@ -95,6 +96,8 @@ REASONS: tuple[str, ...] = (MALFORMED, UNSTAMPED, OFF_GRID, STALE, LATE, FUTURE,
 
 #: Publication times kept for the latency of late answers (real time), in samples.
 _HISTORY = 16
+#: Samples the latency percentiles are taken over (the most recent).
+LATENCY_WINDOW = 1024
 
 Pair = tuple[float, float]
 
@@ -111,7 +114,6 @@ class LoopSettings:
         safe_voltages: ``(V_mp, V_my)`` applied when commands stop, V.
         startup_timeout: Wall s to wait for the graph before sample 0 (0: none).
         buffer_samples: Disturbances held at most this many samples ahead (>= 1).
-        latency_window: Samples the latency percentiles are taken over (>= 1).
     """
 
     mode: str = LOCKSTEP
@@ -121,7 +123,6 @@ class LoopSettings:
     safe_voltages: Pair = (0.0, 0.0)
     startup_timeout: float = 10.0
     buffer_samples: int = 1000
-    latency_window: int = 1024
 
     def __post_init__(self) -> None:
         values: dict[str, Any] = {
@@ -136,8 +137,6 @@ class LoopSettings:
             "startup_timeout": as_float("startup_timeout", self.startup_timeout,
                                         nonneg=True, unit="s"),
             "buffer_samples": as_int("buffer_samples", self.buffer_samples, minimum=1,
-                                     strict=True),
-            "latency_window": as_int("latency_window", self.latency_window, minimum=1,
                                      strict=True),
         }
         for name, value in values.items():
@@ -198,23 +197,38 @@ class SimLoop:
 
     Args:
         plant: The plant, at its initial state (``plant.k == 0``).
-        settings: Mode, timeouts, safe voltages, buffers.
+        settings: Mode, timeouts, safe voltages, buffer size.
         now: Wall time the loop is created, s (the start-up wait counts from it).
+
+    Attributes (read them; the loop's methods change them):
+        plant: The plant stepped.
+        settings: The configuration in force (:meth:`reconfigure` replaces it).
+        counters: What happened since the start (:class:`LoopCounters`).
+        latency: State→command latency of the samples (:class:`LatencyStats`).
+        started: Whether sample 0 has been published.
+        k: The sample published last, the one waited for (0 before the start).
+        stamp_ns: ``t_k`` in ns.
+        sample: The :class:`Sample` published last (``None`` before the start).
+        watchdog_active: Whether the safe voltages are held because commands stopped.
+        applied_source: Where the last step's command came from: ``command`` (the one
+            for its sample), ``held`` (an earlier one) or ``safe`` (the safe voltages).
+        disturbance: The disturbance torques of the last step (held), N·m.
     """
 
     def __init__(self, plant: HeliPlant, settings: LoopSettings, now: float) -> None:
         if not isinstance(settings, LoopSettings):
             raise TypeError(f"settings: expected LoopSettings, got {type(settings).__name__}")
-        self._plant = plant
-        self._settings = settings
+        self.plant = plant
+        self.settings = settings
         self._lockstep = settings.mode == LOCKSTEP
         self._ts_ns = round(plant.config.Ts * 1e9)
         self.counters = LoopCounters()
-        self.latency = LatencyStats(settings.latency_window)
+        self.latency = LatencyStats(LATENCY_WINDOW)
         self._created = now
-        self._started = False
-        self._k = 0
-        self._sample: Sample | None = None
+        self.started = False
+        self.k = 0
+        self.stamp_ns = 0
+        self.sample: Sample | None = None
         self._published_at = now  # wall time of the first publication of sample k
         self._sent_at = now  # of the latest publication (resends included)
         # Publication time and whether answered, of the last samples (ring by k).
@@ -222,103 +236,51 @@ class SimLoop:
         self._command: Pair | None = None  # the command for t_k, once it came
         self._held: Pair | None = None  # the last command applied from a message; None: safe
         self._tau_buffer: dict[int, Pair] = {}  # disturbances by sample
-        self._tau: Pair = (0.0, 0.0)  # the disturbance applied last (held)
+        self.disturbance: Pair = (0.0, 0.0)  # the disturbance applied last (held)
         self._tau_k = -1  # the sample of the held disturbance's stamp
         self._last_command = now
-        self._watchdog = False
-        self._applied_source = "safe"
+        self.watchdog_active = False
+        self.applied_source = "safe"
 
     # -- state ---------------------------------------------------------------------
 
     @property
-    def settings(self) -> LoopSettings:
-        """The loop's configuration."""
-        return self._settings
-
-    @property
-    def plant(self) -> HeliPlant:
-        """The plant stepped."""
-        return self._plant
-
-    @property
-    def started(self) -> bool:
-        """Whether sample 0 has been published."""
-        return self._started
-
-    @property
-    def k(self) -> int:
-        """The sample published last (the one waited for), 0 before the start."""
-        return self._k
-
-    @property
-    def stamp_ns(self) -> int:
-        """``t_k`` in ns."""
-        return self._k * self._ts_ns
-
-    @property
-    def sample(self) -> Sample | None:
-        """The sample published last (``None`` before the start)."""
-        return self._sample
-
-    @property
     def ready(self) -> bool:
         """Lockstep: the command and the disturbance stamped ``t_k`` are both held."""
-        return self._command is not None and self._k in self._tau_buffer
-
-    @property
-    def held_disturbances(self) -> int:
-        """Disturbances held for samples not stepped yet (at most ``buffer_samples + 1``)."""
-        return len(self._tau_buffer)
+        return self._command is not None and self.k in self._tau_buffer
 
     @property
     def waiting_for(self) -> tuple[str, ...]:
         """The topics whose message for ``t_k`` has not come yet (lockstep; empty in
         real time and before the start)."""
-        if not (self._started and self._lockstep):
+        if not (self.started and self._lockstep):
             return ()
         missing = []
         if self._command is None:
             missing.append(COMMAND_TOPIC)
-        if self._k not in self._tau_buffer:
+        if self.k not in self._tau_buffer:
             missing.append(DISTURBANCE_TOPIC)
         return tuple(missing)
 
     @property
-    def watchdog_active(self) -> bool:
-        """Whether the safe voltages are held because commands stopped."""
-        return self._watchdog
-
-    @property
     def applied(self) -> Pair:
         """The saturated voltages of the last step, V."""
-        v0, v1 = self._plant.applied.tolist()
+        v0, v1 = self.plant.applied.tolist()
         return (v0, v1)
 
-    @property
-    def applied_source(self) -> str:
-        """Where the last step's command came from: ``command`` (the one for its sample),
-        ``held`` (an earlier one) or ``safe`` (the safe voltages)."""
-        return self._applied_source
-
-    @property
-    def disturbance(self) -> Pair:
-        """The disturbance torques of the last step (held), N·m."""
-        return self._tau
-
     def reconfigure(self, settings: LoopSettings) -> None:
-        """Use ``settings`` from now on; the mode and the buffer sizes cannot change.
+        """Use ``settings`` from the next decision on; the mode cannot change.
 
         Raises:
-            FieldError: ``mode``, ``buffer_samples`` or ``latency_window`` differ.
+            FieldError: ``mode`` differs.
         """
         if not isinstance(settings, LoopSettings):
             raise TypeError(f"settings: expected LoopSettings, got {type(settings).__name__}")
-        for name in ("mode", "buffer_samples", "latency_window"):
-            old, new = getattr(self._settings, name), getattr(settings, name)
-            if new != old:
-                raise FieldError(name, f"{name}: cannot change while the loop runs "
-                                       f"(is {old!r}, asked {new!r})", new)
-        self._settings = settings
+        if settings.mode != self.settings.mode:
+            raise FieldError("mode", f"mode: cannot change while the loop runs (is "
+                                     f"{self.settings.mode!r}, asked {settings.mode!r})",
+                             settings.mode)
+        self.settings = settings
 
     # -- start-up ------------------------------------------------------------------
 
@@ -326,9 +288,9 @@ class SimLoop:
         """Whether sample 0 may be published: once ``joint_states`` has a subscriber
         (``subscribed``) and, in lockstep, the disturbance stamped 0 is held, or
         ``startup_timeout`` s after the loop was created; never again once started."""
-        if self._started:
+        if self.started:
             return False
-        if now - self._created >= self._settings.startup_timeout:
+        if now - self._created >= self.settings.startup_timeout:
             return True
         return subscribed and (not self._lockstep or 0 in self._tau_buffer)
 
@@ -338,11 +300,11 @@ class SimLoop:
         Raises:
             RuntimeError: already started.
         """
-        if self._started:
+        if self.started:
             raise RuntimeError("the loop has already started")
-        self._started = True
+        self.started = True
         self._last_command = now
-        x = self._plant.state.tolist()
+        x = self.plant.state.tolist()
         return self._publish(x[2], x[3], now)
 
     # -- messages ------------------------------------------------------------------
@@ -350,7 +312,7 @@ class SimLoop:
     def _sample_of(self, stamp_ns: int | None) -> int | None:
         """The sample index of a stamp; ``None`` when it is off the sample grid."""
         if stamp_ns is None:
-            return self._k
+            return self.k
         j, rest = divmod(stamp_ns, self._ts_ns)
         return None if rest else j
 
@@ -364,25 +326,30 @@ class SimLoop:
             return self._drop(COMMAND_TOPIC, MALFORMED)
         self.counters.commands += 1
         self._last_command = now
-        self._watchdog = False
+        self.watchdog_active = False
         if stamp_ns is None and self._lockstep:
             return self._drop(COMMAND_TOPIC, UNSTAMPED)
         j = self._sample_of(stamp_ns)
         if j is None:
             return self._drop(COMMAND_TOPIC, OFF_GRID)
-        k = self._k
-        if j == k and self._started:
+        k = self.k
+        if j == k and self.started:
             if self._command is not None:
                 return self._drop(COMMAND_TOPIC, DUPLICATE)
             self._command = command
             self._answered(j, now)
             return None
-        if j > k or not self._started:
+        if j > k or not self.started:
             return self._drop(COMMAND_TOPIC, FUTURE)
         if self._lockstep:
             return self._drop(COMMAND_TOPIC, STALE)
         self._answered(j, now)
         return self._drop(COMMAND_TOPIC, LATE)
+
+    @property
+    def held_disturbances(self) -> int:
+        """Disturbances held for samples not stepped yet (at most ``buffer_samples + 1``)."""
+        return len(self._tau_buffer)
 
     def offer_disturbance(self, stamp_ns: int | None, values: ArrayLike) -> str | None:
         """A well-formed ``disturbance`` ``[τ_p, τ_y]`` (N·m) stamped ``stamp_ns`` (``None``:
@@ -397,12 +364,12 @@ class SimLoop:
         j = self._sample_of(stamp_ns)
         if j is None:
             return self._drop(DISTURBANCE_TOPIC, OFF_GRID)
-        if j < (self._k if self._lockstep else self._tau_k + 1):
+        if j < (self.k if self._lockstep else self._tau_k + 1):
             return self._drop(DISTURBANCE_TOPIC, STALE)
         buffer = self._tau_buffer
         if j in buffer:
             return self._drop(DISTURBANCE_TOPIC, DUPLICATE)
-        if j - self._k > self._settings.buffer_samples:
+        if j - self.k > self.settings.buffer_samples:
             return self._drop(DISTURBANCE_TOPIC, AHEAD)
         buffer[j] = tau
         return None
@@ -433,46 +400,46 @@ class SimLoop:
             RuntimeError: not :attr:`ready`.
         """
         command = self._command
-        tau = self._tau_buffer.pop(self._k, None)
+        tau = self._tau_buffer.pop(self.k, None)
         if command is None or tau is None:
             if tau is not None:
-                self._tau_buffer[self._k] = tau
-            raise RuntimeError(f"sample {self._k}: waiting for {', '.join(self.waiting_for)}")
-        self._applied_source = "command"
+                self._tau_buffer[self.k] = tau
+            raise RuntimeError(f"sample {self.k}: waiting for {', '.join(self.waiting_for)}")
+        self.applied_source = "command"
         self._held = command
-        return self._advance(command, tau, self._k, now)
+        return self._advance(command, tau, self.k, now)
 
     def poll(self, now: float) -> Sample | None:
         """Lockstep, on a wall-time timer: the sample to publish again (resend) or the
         new sample after a timeout; ``None`` when there is nothing to do (also before
         the start and in real time). Also runs the watchdog."""
-        if not self._started or not self._lockstep:
+        if not self.started or not self._lockstep:
             return None
         self._check_watchdog(now)
-        if now - self._published_at >= self._settings.lockstep_timeout:
+        if now - self._published_at >= self.settings.lockstep_timeout:
             self.counters.timeouts += 1
-            tau = self._tau_buffer.pop(self._k, None)
-            return self._advance(self._choose_command(), self._tau if tau is None else tau,
-                                 self._tau_k if tau is None else self._k, now)
-        if now - self._sent_at >= self._settings.lockstep_resend:
+            tau = self._tau_buffer.pop(self.k, None)
+            return self._advance(self._choose_command(), self.disturbance if tau is None else tau,
+                                 self._tau_k if tau is None else self.k, now)
+        if now - self._sent_at >= self.settings.lockstep_resend:
             self.counters.resends += 1
             self._sent_at = now
-            return self._sample
+            return self.sample
         return None
 
     def tick(self, now: float) -> Sample | None:
         """Real time, every ``Ts`` of wall time: step with the command answering the last
         published sample, or count the tick late and apply the held one; then publish
         sample ``k+1``: the sample to send (``None`` before the start and in lockstep)."""
-        if not self._started or self._lockstep:
+        if not self.started or self._lockstep:
             return None
         self._check_watchdog(now)
         if self._command is None:
             self.counters.late += 1
         command = self._choose_command()
-        k = self._k
+        k = self.k
         buffer = self._tau_buffer
-        tau, tau_k = self._tau, self._tau_k
+        tau, tau_k = self.disturbance, self._tau_k
         if buffer:
             due = [j for j in buffer if j <= k]
             if due:
@@ -483,8 +450,8 @@ class SimLoop:
         return self._advance(command, tau, tau_k, now)
 
     def _check_watchdog(self, now: float) -> None:
-        if not self._watchdog and now - self._last_command >= self._settings.watchdog_timeout:
-            self._watchdog = True
+        if not self.watchdog_active and now - self._last_command >= self.settings.watchdog_timeout:
+            self.watchdog_active = True
             self._held = None
             self.counters.watchdog_activations += 1
 
@@ -492,35 +459,35 @@ class SimLoop:
         """The command for ``t_k`` if it came, else the held one, else the safe voltages
         (also once the watchdog has expired); sets :attr:`applied_source`."""
         if self._command is not None:
-            self._applied_source = "command"
+            self.applied_source = "command"
             self._held = self._command
             return self._command
-        if self._held is not None and not self._watchdog:
-            self._applied_source = "held"
+        if self._held is not None and not self.watchdog_active:
+            self.applied_source = "held"
             return self._held
-        self._applied_source = "safe"
-        return self._settings.safe_voltages
+        self.applied_source = "safe"
+        return self.settings.safe_voltages
 
     def _advance(self, command: Pair, tau: Pair, tau_k: int, now: float) -> Sample:
         """Step the plant over ``[t_k, t_k+1)`` with ``command`` and ``tau`` held, then
         publish sample ``k+1``."""
-        x = self._plant.step(command, tau).tolist()
-        self._tau, self._tau_k = tau, tau_k
+        x = self.plant.step(command, tau).tolist()
+        self.disturbance, self._tau_k = tau, tau_k
         self._command = None
-        self._k += 1
+        self.k += 1
         self.counters.steps += 1
         return self._publish(x[2], x[3], now)
 
     def _publish(self, rate_pitch: float, rate_yaw: float, now: float) -> Sample:
-        k = self._k
-        y = self._plant.measure().tolist()
-        sample = Sample(k, k * self._ts_ns, (y[0], y[1]), (rate_pitch, rate_yaw))
-        self._sample = sample
+        k = self.k
+        y = self.plant.measure().tolist()
+        self.stamp_ns = stamp = k * self._ts_ns
+        sample = Sample(k, stamp, (y[0], y[1]), (rate_pitch, rate_yaw))
+        self.sample = sample
         self._published_at = self._sent_at = now
         entry = self._history[k % _HISTORY]
         entry[0], entry[1], entry[2] = k, now, False
         return sample
-
 
 
 def _finite_pair(values: Any) -> Pair | None:

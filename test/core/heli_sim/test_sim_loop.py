@@ -380,9 +380,9 @@ def test_latency_is_counted_from_the_first_publication_of_each_sample() -> None:
     stats = sim.latency
     assert stats.count == 2
     assert stats.recent().tolist() == pytest.approx([0.015, 0.005])
-    assert stats.max == pytest.approx(0.015) and stats.mean == pytest.approx(0.01)
+    assert stats.max_s == pytest.approx(0.015) and stats.total_s == pytest.approx(0.02)
     summary = stats.summary()
-    assert summary["latency_count"] == 2
+    assert summary["latency_count"] == 2 and summary["latency_mean_s"] == pytest.approx(0.01)
     assert summary["latency_p50_s"] == pytest.approx(0.01)
 
 
@@ -391,7 +391,7 @@ def test_realtime_late_answers_count_their_latency_once() -> None:
     sim.tick(0.01)  # sample 0 unanswered: late
     sim.offer_command(ns(0), (1.0, 1.0), 0.013)  # its answer, late
     sim.offer_command(ns(0), (1.0, 1.0), 0.014)  # again
-    assert sim.latency.count == 1 and sim.latency.max == pytest.approx(0.013)
+    assert sim.latency.count == 1 and sim.latency.max_s == pytest.approx(0.013)
 
 
 def test_latency_stats_have_bounded_memory() -> None:
@@ -400,8 +400,10 @@ def test_latency_stats_have_bounded_memory() -> None:
         stats.record(i * 1e-3)
     assert stats.count == 1000 and stats.window == 100
     assert stats.recent().tolist() == pytest.approx([i * 1e-3 for i in range(900, 1000)])
-    assert stats.max == pytest.approx(0.999) and stats.mean == pytest.approx(0.4995)
+    assert stats.max_s == pytest.approx(0.999)
+    assert stats.summary()["latency_mean_s"] == pytest.approx(0.4995)
     assert stats.percentile(50) == pytest.approx(0.9495)
+    assert math.isnan(LatencyStats(4).max_s)
     empty = LatencyStats(4).summary()
     assert empty["latency_count"] == 0 and math.isnan(empty["latency_p99_s"])  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="window"):

@@ -131,6 +131,12 @@ def num(d: dict[str, str], key: str) -> float:
     return float(d[key])
 
 
+def latency_text(d: dict[str, str]) -> str:
+    """The simulator's reported state->command latency, for the printed figures."""
+    return (f"latency p50 {num(d, 'latency_p50_s') * 1e3:.3f} ms, p99 "
+            f"{num(d, 'latency_p99_s') * 1e3:.3f} ms")
+
+
 def test_help_lists_the_parameters_and_exits_0(procs: Any) -> None:
     proc = procs.run("heli_sim", "heli_sim_node", "--help")
     assert proc.popen.wait(30) == 0
@@ -195,8 +201,7 @@ def test_lockstep_joint_states_equal_the_plant_stepped_in_process(procs: Any,
     d = peer.fresh_diagnostics(lambda d: d["sample"] == str(n), 10.0, "final diagnostics")
     assert d["mode"] == "lockstep" and d["timeouts"] == "0" and d["steps"] == str(n)
     print(f"\nlockstep: {n} samples in {wall:.3f} s of wall time, {n * 0.01 / wall:.1f}x real "
-          f"time, state->command latency p50 {num(d, 'latency_p50_s') * 1e3:.3f} ms, p99 "
-          f"{num(d, 'latency_p99_s') * 1e3:.3f} ms, resends {d['resends']}")
+          f"time, state->command {latency_text(d)}, resends {d['resends']}")
     assert sim.stop() == 0
 
 
@@ -227,6 +232,11 @@ def test_lockstep_waits_resends_and_times_out_with_the_held_command(procs: Any,
     s2 = next(s for _, s in peer.states if s.stamp_ns == 2 * TS_NS)
     np.testing.assert_allclose(s2.position, plant.measure(), rtol=0, atol=1e-12)
     np.testing.assert_allclose(s2.velocity, plant.state[2:], rtol=0, atol=1e-12)
+    peer.command(2, [14.0, -4.0])  # the controller answers again: the loop resumes
+    peer.spin_until(lambda: any(s.stamp_ns == 3 * TS_NS for _, s in peer.states), 10.0,
+                    "joint_states(3) once sample 2 is answered")
+    d = peer.fresh_diagnostics(lambda d: d["sample"] == "3", 10.0, "diagnostics at sample 3")
+    assert d["applied_source"] == "command" and d["timeouts"] == "1"
     assert sim.stop() == 0
     assert sim.matching(r"lockstep timeout at sample 1: no motor_voltages within 1.5 s")
 
@@ -259,10 +269,9 @@ def test_realtime_runs_on_the_wall_clock_and_counts_late_samples(procs: Any,
     assert on_time + late_answers <= int(d["latency_count"]) <= on_time + late_answers + 1
     walls = [w for w, _ in peer.states]
     rate = (len(walls) - 1) / (walls[-1] - walls[0])
-    print(f"\nrealtime: {rate:.1f} samples/s of wall time (Ts = 0.01 s), {late} late of "
-          f"{steps} ({stepped_skips} unanswered on purpose), latency p50 "
-          f"{num(d, 'latency_p50_s') * 1e3:.3f} ms p99 {num(d, 'latency_p99_s') * 1e3:.3f} ms")
     assert sim.stop() == 0
+    print(f"\nrealtime: {rate:.1f} samples/s of wall time (Ts = 0.01 s), {late} late of "
+          f"{steps} ({stepped_skips} unanswered on purpose), {latency_text(d)}")
 
 
 def test_watchdog_applies_the_safe_voltages_and_commands_resume(procs: Any,
