@@ -4,6 +4,8 @@
     heli-experiments run SCENARIO [--out DIR]      one scenario (file, shipped name, bag dir)
     heli-experiments metrics BAG... [--window T0:T1] [--json FILE]
     heli-experiments report DIR                    figures and report.md from DIR/metrics.json
+    heli-experiments counterfactual BAG --controller SPEC   another controller, open loop
+    heli-experiments rerun BAG --controller SPEC   the bag's scenario again, closed loop
 
 Errors print one line ``heli-experiments: error: ...`` on stderr, naming the argument
 at fault, what was expected and, where there is one, the fix, and exit non-zero
@@ -149,7 +151,51 @@ def _parser() -> argparse.ArgumentParser:
                        " DIR/metrics.json and the bags it names.")
     p.add_argument("dir", type=Path, metavar="DIR")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    _what_if_parsers(sub)
     return parser
+
+
+_SPEC_HELP = ("the controller: the recorded one's name, a type (epsac, lqr), SCENARIO/CONTROLLER"
+              " (e.g. exp2_constrained/selfish-constrained) or a controller FILE.yaml, then"
+              " optionally :NAME=VALUE,... setting its ROS 2 parameters (e.g."
+              " epsac:strategy=selfish,constraints=constrained, lqr:anti_windup=true)")
+
+
+def _what_if_parsers(sub: Any) -> None:
+    """The ``counterfactual`` and ``rerun`` subcommands."""
+    p = sub.add_parser("counterfactual", help="another controller fed a bag's measurements,"
+                       " open loop", description="What CONTROLLER would have commanded,"
+                       " fed BAG's recorded measurements and setpoints open loop (the plant"
+                       " never sees these commands: not how it would have performed; see"
+                       " `rerun`). Writes DIR/<bag>__counterfactual__<controller>/: the"
+                       " recorded joint_states, setpoint, disturbance and clock, the"
+                       " counterfactual motor_voltages and diagnostics, run.yaml and the"
+                       " figure of recorded against counterfactual voltages.")
+    p.add_argument("bag", type=Path, metavar="BAG")
+    p.add_argument("--controller", required=True, metavar="SPEC", help=_SPEC_HELP)
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="where to write it (default: the directory holding BAG)")
+    p.add_argument("--name", default=None, metavar="NAME",
+                   help="the controller's name (default: from SPEC)")
+    p.add_argument("--no-parameter-changes", action="store_true",
+                   help="leave out the recorded run's scheduled parameter changes")
+    p.add_argument("--no-figures", action="store_true", help="skip the figure")
+
+    p = sub.add_parser("rerun", help="a bag's scenario and plant again, with another"
+                       " controller, closed loop", description="Run the scenario and plant of"
+                       " BAG's run.yaml again in closed loop with CONTROLLER in place of the"
+                       " recorded controller (how it would have performed); writes"
+                       " DIR/bags/<run>/, DIR/metrics.json, DIR/report.md and DIR/figures/.")
+    p.add_argument("bag", type=Path, metavar="BAG")
+    p.add_argument("--controller", required=True, metavar="SPEC", help=_SPEC_HELP)
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output directory (default: out/<bag>__rerun__<controller>)")
+    p.add_argument("--name", default=None, metavar="NAME",
+                   help="the controller's name (default: from SPEC)")
+    p.add_argument("--no-parameter-changes", action="store_true",
+                   help="leave out the recorded run's scheduled parameter changes")
+    p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    p.add_argument("-q", "--quiet", action="store_true", help="print no progress")
 
 
 def _reporter(args: argparse.Namespace) -> Any:
@@ -268,8 +314,44 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_counterfactual(args: argparse.Namespace) -> int:
+    from experiments.counterfactual import FIGURE, counterfactual, write_counterfactual
+
+    check_bag(args.bag)
+    cf = counterfactual(args.bag, args.controller, name=args.name,
+                        parameter_changes=not args.no_parameter_changes)
+    out = args.out if args.out is not None else args.bag.parent
+    path = write_counterfactual(cf, out, figure=not args.no_figures)
+    d_mp, d_my = cf.largest_difference()
+    figure = f" and its figure {FIGURE}" if not args.no_figures else ""
+    print(f"wrote {path}/{figure}: {len(cf.diagnostics)} commands of {cf.controller.name},"
+          f" at most {d_mp:.4g} V (V_mp) and {d_my:.4g} V (V_my) from the recorded ones",
+          file=sys.stderr)
+    return 0
+
+
+def _cmd_rerun(args: argparse.Namespace) -> int:
+    from experiments.controller_spec import choose_controller, with_controller
+    from experiments.reproduce import run_pipeline
+    from experiments.scenario_file import resolve_scenario
+
+    check_bag(args.bag)
+    recorded = resolve_scenario(args.bag)
+    spec = choose_controller(args.controller, Ts=recorded.Ts, recorded=recorded.controllers[0],
+                             name=args.name)
+    scenario = with_controller(
+        recorded, spec, args.controller, parameter_changes=not args.no_parameter_changes,
+        description=f"{recorded.description} (rerun of {args.bag.name} with --controller"
+                    f" {args.controller})".lstrip())
+    out = args.out if args.out is not None else Path("out") / f"{args.bag.name}__rerun__{spec.name}"
+    argv = [PROG, "rerun", str(args.bag), "--controller", args.controller, "--out", str(out)]
+    run_pipeline([scenario], out, command=shlex.join(argv), figures=not args.no_figures,
+                 jobs=1, progress=_reporter(args))
+    return 0
+
+
 _COMMANDS = {"reproduce": _cmd_reproduce, "run": _cmd_run, "metrics": _cmd_metrics,
-             "report": _cmd_report}
+             "report": _cmd_report, "counterfactual": _cmd_counterfactual, "rerun": _cmd_rerun}
 
 
 def _reason(err: BaseException) -> str:

@@ -8,6 +8,7 @@ the in-process runner and the graph (``docs/graph.md``, "Scheduled parameter cha
 - :func:`parameter_value` checks a value against the parameter's ROS 2 type (what a
   parameter service would accept) and gives it that type (an integer for a double
   parameter becomes a float);
+- :func:`typed_values` does that for several parameters of one controller;
 - :func:`changed_fields` turns parameter values into the configuration fields that
   ``Controller.reconfigure`` takes, validated by the controller's configuration;
 - :func:`typed_events` is the load-time check of a scenario's ``parameters`` events
@@ -39,6 +40,7 @@ __all__ = [
     "parameter_value",
     "scheduled_changes",
     "typed_events",
+    "typed_values",
 ]
 
 #: Parameters a scheduled change may not set, and why.
@@ -103,6 +105,19 @@ def parameter_value(name: str, value: object, current: object) -> Any:
         raise FieldError(name, f"{name}: expected {_kind(current)} (the parameter's type),"
                          f" got a list {list(value)!r}", value)
     return _scalar(name, value, current)
+
+
+def typed_values(config: ControllerConfig, values: Mapping[str, Any]) -> dict[str, Any]:
+    """``values`` of parameters of a controller configured with ``config``, each in its
+    parameter's type (:func:`parameter_value`); a name it has no parameter of is kept as
+    it is, for :func:`changed_fields` to refuse by name.
+
+    Raises:
+        FieldError: A value not of its parameter's type (``.field`` names it).
+    """
+    current = config.as_parameters()
+    return {name: parameter_value(name, value, current[name]) if name in current else value
+            for name, value in values.items()}
 
 
 def changed_fields(config: ControllerConfig, values: Mapping[str, Any]) -> dict[str, Any]:
@@ -182,14 +197,9 @@ def typed_events(
             continue
         controller = build(spec)
         for i, event in mine:
-            current = controller.config.as_parameters()
             values: dict[str, Any] = {}
             try:
-                for name, value in event.values.items():
-                    if name in current:
-                        values[name] = parameter_value(name, value, current[name])
-                    else:
-                        values[name] = value  # refused by changed_fields, by name
+                values = typed_values(controller.config, event.values)
                 fields = changed_fields(controller.config, values)
                 controller.reconfigure(**fields)
             except (FieldError, TypeError, ValueError) as err:

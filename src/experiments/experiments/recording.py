@@ -3,17 +3,22 @@
 from __future__ import annotations
 
 import shutil
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import yaml
 
 from experiments.bag import write_run_bag
+from experiments.rundata import RunData
 from experiments.runner import RunResult
 
-__all__ = ["CONTROLLER_NODES", "record_run"]
+__all__ = ["CONTROLLER_NODES", "record_run", "write_bag_directory"]
 
 #: ``DiagnosticStatus.name`` per controller type: the node that would publish it.
 CONTROLLER_NODES = {"epsac": "epsac_controller", "lqr": "lqr_controller"}
+
+_RUN_HEADER = "# Written by heli-experiments: everything needed to repeat and re-analyse this run."
 
 
 def record_run(result: RunResult, bags_dir: str | Path) -> Path:
@@ -26,15 +31,26 @@ def record_run(result: RunResult, bags_dir: str | Path) -> Path:
     Returns:
         The bag directory. Nothing is left behind if writing fails.
     """
-    path = Path(bags_dir) / result.name
-    write_run_bag(path, result.data, result.diagnostics,
-                  controller_node=CONTROLLER_NODES.get(result.controller.type, "controller"))
+    return write_bag_directory(Path(bags_dir) / result.name, result.data, result.diagnostics,
+                               controller_type=result.controller.type,
+                               run_yaml=result.run_yaml(), header=_RUN_HEADER)
+
+
+def write_bag_directory(path: Path, data: RunData, diagnostics: Sequence[Mapping[str, Any]], *,
+                        controller_type: str, run_yaml: Mapping[str, Any], header: str) -> Path:
+    """Write the bag directory ``path`` (must not exist): the bag of ``data`` and
+    ``diagnostics`` (published as the node of ``controller_type``) and ``run.yaml``
+    holding ``run_yaml`` under the comment line ``header``.
+
+    Returns:
+        ``path``. Nothing is left behind if writing fails.
+    """
+    write_run_bag(path, data, diagnostics,
+                  controller_node=CONTROLLER_NODES.get(controller_type, "controller"))
     try:
-        text = yaml.safe_dump(result.run_yaml(), sort_keys=False, default_flow_style=None,
+        text = yaml.safe_dump(dict(run_yaml), sort_keys=False, default_flow_style=None,
                               width=100, allow_unicode=True)
-        (path / "run.yaml").write_text(
-            "# Written by heli-experiments: everything needed to repeat and re-analyse this"
-            " run.\n" + text, encoding="utf-8")
+        (path / "run.yaml").write_text(header + "\n" + text, encoding="utf-8")
     except BaseException:
         shutil.rmtree(path, ignore_errors=True)
         raise

@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -44,8 +44,10 @@ if TYPE_CHECKING:
 __all__ = [
     "PreparedRun",
     "RunResult",
+    "apply_parameter_change",
     "build_controller",
     "build_plant",
+    "diagnostic_columns",
     "plain",
     "prepare_run",
     "run_controller",
@@ -208,6 +210,17 @@ def build_controller(spec: ControllerSpec, scenario: Scenario) -> tuple[Controll
     return controller, plain(controller.config.as_dict())
 
 
+def diagnostic_columns(diagnostics: Sequence[Mapping[str, Any]]) -> tuple[np.ndarray,
+                                                                         np.ndarray]:
+    """The requested voltages ``(M, 2)`` (V) and solve times ``(M,)`` (s) of one
+    diagnostics dict per command (NaN where a controller reports none)."""
+    nan = math.nan
+    requested = np.array([(d.get("requested_v_mp", nan), d.get("requested_v_my", nan))
+                          for d in diagnostics], dtype=float).reshape(-1, 2)
+    solve = np.array([d.get("solve_time_s", nan) for d in diagnostics], dtype=float)
+    return requested, solve
+
+
 @dataclass
 class PreparedRun:
     """A run's freshly built plant and controller, with their full descriptions."""
@@ -253,8 +266,6 @@ def run_controller(scenario: Scenario, spec: ControllerSpec,
     position = np.empty((n + 1, 2))
     velocity = np.empty((n + 1, 2))
     command = np.empty((n, 2))
-    requested = np.full((n, 2), np.nan)
-    solve = np.full(n, np.nan)
     diagnostics: list[dict[str, Any]] = []
     full_state = controller.measurement == "state"
     step = controller.step
@@ -266,7 +277,7 @@ def run_controller(scenario: Scenario, spec: ControllerSpec,
     start = clock()
     for k in range(n):
         if changes and k in changes:
-            _reconfigure(controller, changes[k], scenario, k)
+            apply_parameter_change(controller, changes[k], scenario, k)
         y = plant.measure()
         x = plant.state
         position[k] = y
@@ -285,10 +296,7 @@ def run_controller(scenario: Scenario, spec: ControllerSpec,
     velocity[n] = plant.state[2:]
     wall = clock() - start - diag_s
     t_diag = clock()
-    nan = math.nan
-    requested[:] = [(d.get("requested_v_mp", nan), d.get("requested_v_my", nan))
-                    for d in diagnostics]
-    solve[:] = [d.get("solve_time_s", nan) for d in diagnostics]
+    requested, solve = diagnostic_columns(diagnostics)
     diag_s += clock() - t_diag
     stamps = np.arange(n + 1, dtype=np.int64) * round(scenario.Ts * 1e9)
     name = run_name(scenario, spec)
@@ -306,9 +314,14 @@ def run_controller(scenario: Scenario, spec: ControllerSpec,
                      diagnostics_s=diag_s)
 
 
-def _reconfigure(controller: Controller, values: Mapping[str, Any], scenario: Scenario,
-                 k: int) -> None:
-    """Set the parameters ``values`` on ``controller`` (before step ``k``)."""
+def apply_parameter_change(controller: Controller, values: Mapping[str, Any],
+                           scenario: Scenario, k: int) -> None:
+    """Set the parameters ``values`` (a scheduled change of ``scenario``) on ``controller``
+    before it computes sample ``k``.
+
+    Raises:
+        ScenarioError: The controller refuses a value (naming the change's time).
+    """
     try:
         controller.reconfigure(**changed_fields(controller.config, values))
     except (FieldError, TypeError, ValueError) as err:

@@ -40,6 +40,7 @@ from experiments.scenario import (
 )
 
 __all__ = [
+    "load_controller_file",
     "load_scenario",
     "parse_scenario",
     "resolve_scenario",
@@ -82,22 +83,29 @@ def load_scenario(path: str | Path) -> Scenario:
         ScenarioError: The file cannot be read, is not YAML, or fails validation.
     """
     p = Path(path)
+    return parse_scenario(_read_text(p), source=str(p))
+
+
+def _read_text(path: Path) -> str:
     try:
-        text = p.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8")
     except OSError as err:
-        raise ScenarioError(str(p), "", f"cannot read file: {err.strerror or err}") from None
-    return parse_scenario(text, source=str(p))
+        raise ScenarioError(str(path), "", f"cannot read file: {err.strerror or err}") from None
 
 
-def parse_scenario(text: str, source: str = "<string>") -> Scenario:
-    """Validate the scenario YAML ``text`` (``source`` names it in errors)."""
+def _yaml_document(text: str, source: str) -> object:
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         problem = getattr(err, "problem", None) or str(err)
         line = mark.line + 1 if mark is not None else None
         raise ScenarioError(source, "", f"not valid YAML: {problem}", line) from None
+
+
+def parse_scenario(text: str, source: str = "<string>") -> Scenario:
+    """Validate the scenario YAML ``text`` (``source`` names it in errors)."""
+    data = _yaml_document(text, source)
     return scenario_from_mapping(data, source=source, lines=_line_map(text))
 
 
@@ -106,6 +114,26 @@ def scenario_from_mapping(
 ) -> Scenario:
     """Validate already-loaded scenario data (e.g. the ``scenario`` entry of a ``run.yaml``)."""
     return _Validator(source, lines or {}).scenario(data)
+
+
+def load_controller_file(path: str | Path) -> ControllerSpec:
+    """Read and validate a controller file: one mapping ``{name, type[, params][, label]}``,
+    as an entry of a scenario's ``controllers`` list (``params`` are configuration fields,
+    checked when the controller is built).
+
+    Raises:
+        ScenarioError: The file cannot be read, is not YAML, or is no controller entry
+            (a scenario file is refused with the hint to name one of its controllers).
+    """
+    p = Path(path)
+    text = _read_text(p)
+    data = _yaml_document(text, str(p))
+    if isinstance(data, Mapping) and "controllers" in data and "type" not in data:
+        listed = data["controllers"] if isinstance(data["controllers"], list) else []
+        names = [c.get("name") for c in listed if isinstance(c, Mapping)]
+        raise ScenarioError(str(p), "", "a scenario file, not a controller entry; name one of"
+                            f" its controllers as {p}/NAME (has: {', '.join(map(str, names))})")
+    return _Validator(str(p), _line_map(text)).controller(data, ())
 
 
 _TOP_KEYS = {
@@ -384,25 +412,30 @@ class _Validator:
             raise self.fail(("controllers",), "expected a non-empty list of controllers")
         out: list[ControllerSpec] = []
         for i, raw in enumerate(value):
-            path: FieldPath = ("controllers", i)
-            spec = self.mapping(raw, path, _CONTROLLER_KEYS)
-            name = self.name(spec["name"], (*path, "name"))
-            if any(c.name == name for c in out):
-                raise self.fail((*path, "name"), f"duplicate controller name {name!r}")
-            ctype = self.string(spec["type"], (*path, "type"), CONTROLLER_TYPES)
-            params = spec.get("params", {})
-            if params is None:
-                params = {}
-            if not isinstance(params, Mapping):
-                raise self.fail((*path, "params"), f"expected a mapping, got {_typename(params)}")
-            for key in params:
-                if not isinstance(key, str):
-                    raise self.fail((*path, "params"), f"keys must be strings, got {key!r}")
-            label = spec.get("label")
-            if label is not None:
-                label = self.string(label, (*path, "label"))
-            out.append(ControllerSpec(name=name, type=ctype, params=dict(params), label=label))
+            spec = self.controller(raw, ("controllers", i))
+            if any(c.name == spec.name for c in out):
+                raise self.fail(("controllers", i, "name"),
+                                f"duplicate controller name {spec.name!r}")
+            out.append(spec)
         return tuple(out)
+
+    def controller(self, value: object, path: FieldPath) -> ControllerSpec:
+        """One controller entry ``{name, type[, params][, label]}``."""
+        spec = self.mapping(value, path, _CONTROLLER_KEYS)
+        name = self.name(spec["name"], (*path, "name"))
+        ctype = self.string(spec["type"], (*path, "type"), CONTROLLER_TYPES)
+        params = spec.get("params", {})
+        if params is None:
+            params = {}
+        if not isinstance(params, Mapping):
+            raise self.fail((*path, "params"), f"expected a mapping, got {_typename(params)}")
+        for key in params:
+            if not isinstance(key, str):
+                raise self.fail((*path, "params"), f"keys must be strings, got {key!r}")
+        label = spec.get("label")
+        if label is not None:
+            label = self.string(label, (*path, "label"))
+        return ControllerSpec(name=name, type=ctype, params=dict(params), label=label)
 
     def windows(self, value: object, duration: float) -> dict[str, tuple[float, float]]:
         if not isinstance(value, Mapping) or not value:
