@@ -318,9 +318,9 @@ def _cmd_counterfactual(args: argparse.Namespace) -> int:
     from experiments.counterfactual import FIGURE, counterfactual, write_counterfactual
 
     check_bag(args.bag)
-    cf = counterfactual(args.bag, args.controller, name=args.name,
-                        parameter_changes=not args.no_parameter_changes)
     out = args.out if args.out is not None else args.bag.parent
+    cf = counterfactual(args.bag, args.controller, name=args.name,
+                        parameter_changes=not args.no_parameter_changes, out=out)
     path = write_counterfactual(cf, out, figure=not args.no_figures)
     d_mp, d_my = cf.largest_difference()
     figure = f" and its figure {FIGURE}" if not args.no_figures else ""

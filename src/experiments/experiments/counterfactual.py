@@ -102,8 +102,8 @@ class Counterfactual:
     def run_yaml(self) -> dict[str, Any]:
         """The content of its ``run.yaml``."""
         info = self.recorded.info or {}
-        changes = [ev for ev in (self.scenario.events if self.scenario else ())
-                   if not isinstance(ev, Event)]
+        changes = [ev for ev in (info.get("scenario") or {}).get("events") or ()
+                   if isinstance(ev, dict) and ev.get("kind") == "parameters"]
         scenario_doc = None
         if self.scenario is not None:  # never compared with Table II: not this run's errors
             scenario_doc = plain(self.scenario.as_dict())
@@ -147,14 +147,16 @@ def _Ts(recorded: RunData, bag: Path) -> float:
 
 
 def counterfactual(bag: str | Path, text: str, *, name: str | None = None,
-                   parameter_changes: bool = True) -> Counterfactual:
+                   parameter_changes: bool = True, out: str | Path | None = None
+                   ) -> Counterfactual:
     """The counterfactual of the bag directory ``bag`` with the controller ``text``
-    (``--controller SPEC``; ``name``: ``--name``).
+    (``--controller SPEC``; ``name``: ``--name``). With ``out``, a target
+    :func:`write_counterfactual` would refuse is refused before anything is computed.
 
     Raises:
         BagError: Not a bag of the contract.
         ControllerChoiceError: ``text`` is refused (naming the field or parameter).
-        CounterfactualError: The bag's sampling time is unknown.
+        CounterfactualError: The bag's sampling time is unknown; the target is refused.
         ScenarioError: The bag's ``run.yaml`` scenario is refused.
     """
     bag = Path(bag)
@@ -169,6 +171,9 @@ def counterfactual(bag: str | Path, text: str, *, name: str | None = None,
     replaced = None
     if scenario is not None:
         replaced = with_controller(scenario, spec, text, parameter_changes=parameter_changes)
+    cf_name = counterfactual_name(bag, spec.name)
+    if out is not None:
+        _check_target(Path(out), cf_name)
     controller = make_controller(spec.type, spec.params)
     try:
         data, diagnostics = open_loop(recorded, controller, Ts, replaced)
@@ -176,7 +181,6 @@ def counterfactual(bag: str | Path, text: str, *, name: str | None = None,
         if isinstance(err, ScenarioError):
             raise
         raise CounterfactualError(f"{bag}: {err}") from None
-    cf_name = counterfactual_name(bag, spec.name)
     data.name = cf_name
     return Counterfactual(cf_name, bag, recorded, data, diagnostics, spec, replaced, text,
                           parameter_changes)
@@ -216,6 +220,17 @@ def draw_counterfactual(cf: Counterfactual, path: Path) -> Path:
     return save_figure(fig, path)
 
 
+def _check_target(out: Path, name: str) -> Path:
+    """``out/name``, refused if ``out`` is no directory or ``out/name`` exists."""
+    if out.exists() and not out.is_dir():
+        raise CounterfactualError(f"--out {out}: exists and is not a directory")
+    path = out / name
+    if path.exists():
+        raise CounterfactualError(f"{path}: exists already (a bag is never overwritten);"
+                                  " remove it or give another --out or --name")
+    return path
+
+
 def write_counterfactual(cf: Counterfactual, out: str | Path, *,
                          figure: bool = True) -> Path:
     """Write ``out/<cf.name>/`` (bag, ``run.yaml`` and, with ``figure``, the figure
@@ -228,13 +243,12 @@ def write_counterfactual(cf: Counterfactual, out: str | Path, *,
         CounterfactualError: ``out`` is not a directory, or the bag directory exists.
     """
     out = Path(out)
-    path = out / cf.name
-    if out.exists() and not out.is_dir():
-        raise CounterfactualError(f"--out {out}: exists and is not a directory")
-    if path.exists():
-        raise CounterfactualError(f"{path}: exists already (a bag is never overwritten);"
-                                  " remove it or give another --out or --name")
-    out.mkdir(parents=True, exist_ok=True)
+    path = _check_target(out, cf.name)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CounterfactualError(f"--out {out}: cannot write there:"
+                                  f" {err.strerror or err}") from None
     write_bag_directory(path, cf.data, cf.diagnostics, controller_type=cf.controller.type,
                         run_yaml=cf.run_yaml(), header=_HEADER)
     try:

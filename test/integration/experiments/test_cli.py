@@ -39,7 +39,8 @@ def test_run_writes_bags_metrics_report_figures(smoke_out):
     assert all((smoke_out / "figures" / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
 
 
-@pytest.mark.parametrize("sub", [[], ["reproduce"], ["run"], ["metrics"], ["report"]])
+@pytest.mark.parametrize("sub", [[], ["reproduce"], ["run"], ["metrics"], ["report"],
+                                 ["counterfactual"], ["rerun"]])
 def test_help(sub, capsys):
     with pytest.raises(SystemExit) as info:
         main([*sub, "--help"])
