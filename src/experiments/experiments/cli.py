@@ -163,39 +163,31 @@ _SPEC_HELP = ("the controller: the recorded one's name, a type (epsac, lqr), SCE
 
 def _what_if_parsers(sub: Any) -> None:
     """The ``counterfactual`` and ``rerun`` subcommands."""
-    p = sub.add_parser("counterfactual", help="another controller fed a bag's measurements,"
-                       " open loop", description="What CONTROLLER would have commanded,"
-                       " fed BAG's recorded measurements and setpoints open loop (the plant"
-                       " never sees these commands: not how it would have performed; see"
-                       " `rerun`). Writes DIR/<bag>__counterfactual__<controller>/: the"
-                       " recorded joint_states, setpoint, disturbance and clock, the"
-                       " counterfactual motor_voltages and diagnostics, run.yaml and the"
-                       " figure of recorded against counterfactual voltages.")
-    p.add_argument("bag", type=Path, metavar="BAG")
-    p.add_argument("--controller", required=True, metavar="SPEC", help=_SPEC_HELP)
-    p.add_argument("--out", type=Path, default=None, metavar="DIR",
-                   help="where to write it (default: the directory holding BAG)")
-    p.add_argument("--name", default=None, metavar="NAME",
-                   help="the controller's name (default: from SPEC)")
-    p.add_argument("--no-parameter-changes", action="store_true",
-                   help="leave out the recorded run's scheduled parameter changes")
-    p.add_argument("--no-figures", action="store_true", help="skip the figure")
-
-    p = sub.add_parser("rerun", help="a bag's scenario and plant again, with another"
-                       " controller, closed loop", description="Run the scenario and plant of"
-                       " BAG's run.yaml again in closed loop with CONTROLLER in place of the"
-                       " recorded controller (how it would have performed); writes"
-                       " DIR/bags/<run>/, DIR/metrics.json, DIR/report.md and DIR/figures/.")
-    p.add_argument("bag", type=Path, metavar="BAG")
-    p.add_argument("--controller", required=True, metavar="SPEC", help=_SPEC_HELP)
-    p.add_argument("--out", type=Path, default=None, metavar="DIR",
-                   help="output directory (default: out/<bag>__rerun__<controller>)")
-    p.add_argument("--name", default=None, metavar="NAME",
-                   help="the controller's name (default: from SPEC)")
-    p.add_argument("--no-parameter-changes", action="store_true",
-                   help="leave out the recorded run's scheduled parameter changes")
-    p.add_argument("--no-figures", action="store_true", help="skip the figures")
-    p.add_argument("-q", "--quiet", action="store_true", help="print no progress")
+    counterfactual = sub.add_parser(
+        "counterfactual", help="another controller fed a bag's measurements, open loop",
+        description="What CONTROLLER would have commanded, fed BAG's recorded measurements"
+        " and setpoints open loop (the plant never sees these commands: not how it would"
+        " have performed; see `rerun`). Writes DIR/<bag>__counterfactual__<controller>/: the"
+        " recorded joint_states, setpoint, disturbance and clock, the counterfactual"
+        " motor_voltages and diagnostics, run.yaml and the figure of recorded against"
+        " counterfactual voltages.")
+    rerun = sub.add_parser(
+        "rerun", help="a bag's scenario and plant again, with another controller, closed loop",
+        description="Run the scenario and plant of BAG's run.yaml again in closed loop with"
+        " CONTROLLER in place of the recorded controller (how it would have performed);"
+        " writes DIR/bags/<run>/, DIR/metrics.json, DIR/report.md and DIR/figures/.")
+    for p, out_help in ((counterfactual, "where to write it (default: the directory holding"
+                                         " BAG)"),
+                        (rerun, "output directory (default: out/<bag>__rerun__<controller>)")):
+        p.add_argument("bag", type=Path, metavar="BAG")
+        p.add_argument("--controller", required=True, metavar="SPEC", help=_SPEC_HELP)
+        p.add_argument("--out", type=Path, default=None, metavar="DIR", help=out_help)
+        p.add_argument("--name", default=None, metavar="NAME",
+                       help="the controller's name (default: from SPEC)")
+        p.add_argument("--no-parameter-changes", action="store_true",
+                       help="leave out the recorded run's scheduled parameter changes")
+        p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    rerun.add_argument("-q", "--quiet", action="store_true", help="print no progress")
 
 
 def _reporter(args: argparse.Namespace) -> Any:

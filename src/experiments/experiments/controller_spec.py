@@ -33,6 +33,7 @@ from experiments.parameter_changes import changed_fields, typed_values
 from experiments.runner import plain
 from experiments.scenario import ControllerSpec, Scenario, ScenarioError
 from experiments.scenario_file import (
+    is_name,
     load_controller_file,
     resolve_scenario,
     scenario_from_mapping,
@@ -49,7 +50,6 @@ __all__ = [
     "with_controller",
 ]
 
-_NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.-]+")
 _TRUE, _FALSE = ("true", "True", "TRUE"), ("false", "False", "FALSE")
 
@@ -244,7 +244,7 @@ def choose_controller(text: str, *, Ts: float, recorded: ControllerSpec | None =
             raise _refuse(text, f"{spec.name} ({spec.type}): {err}",
                           getattr(err, "field", ""), getattr(err, "value", None)) from None
     chosen = name if name is not None else spec.name + _suffix(pairs)
-    if not _NAME_RE.match(chosen):
+    if not is_name(chosen):
         raise ControllerChoiceError("name", f"--name {chosen}: not a valid controller name"
                                     " (letters, digits, '_', '-', '.'; no leading punctuation)",
                                     chosen)

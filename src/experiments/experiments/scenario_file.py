@@ -40,6 +40,7 @@ from experiments.scenario import (
 )
 
 __all__ = [
+    "is_name",
     "load_controller_file",
     "load_scenario",
     "parse_scenario",
@@ -50,6 +51,12 @@ __all__ = [
 ]
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+def is_name(text: str) -> bool:
+    """Whether ``text`` is a valid scenario, controller or window name (letters, digits,
+    ``_``, ``-``, ``.``; no leading punctuation)."""
+    return bool(_NAME_RE.match(text))
 
 
 def _line_map(text: str) -> dict[FieldPath, int]:

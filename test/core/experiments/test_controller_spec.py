@@ -19,15 +19,15 @@ from experiments.scenario_file import resolve_scenario
 from heli_contract.controller import make_controller
 
 
-@pytest.fixture(scope="module")
-def smoke():
-    return resolve_scenario("smoke")
-
-
-@pytest.fixture(scope="module")
-def recorded(smoke):
+def _recorded(scenario: str, controller: str):
     """The resolved scenario of a recorded run (as its run.yaml holds it)."""
-    return run_controller(smoke, smoke.controller("solidary-clipping")).scenario
+    shipped = resolve_scenario(scenario)
+    return run_controller(shipped, shipped.controller(controller)).scenario
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    return _recorded("smoke", "solidary-clipping")
 
 
 def test_split_spec_keeps_lists_whole():
@@ -76,9 +76,9 @@ def test_the_recorded_name_is_the_recorded_configuration(recorded):
     assert spec == own  # name, type, full configuration and label
 
 
-def test_the_recorded_name_comes_before_a_type(smoke):
-    own = run_controller(smoke, smoke.controller("lqr")).scenario.controllers[0]
-    spec = choose_controller("lqr", Ts=smoke.Ts, recorded=own)
+def test_the_recorded_name_comes_before_a_type():
+    own = _recorded("smoke", "lqr").controllers[0]
+    spec = choose_controller("lqr", Ts=0.01, recorded=own)
     assert spec.label == "LQR (discrete design)" == own.label
 
 
@@ -190,8 +190,7 @@ def test_with_controller_replaces_the_controller_and_keeps_the_events(recorded):
 
 
 def test_recorded_parameter_changes_must_suit_the_controller():
-    switch = resolve_scenario("switch_strategy")
-    recorded = run_controller(switch, switch.controllers[0]).scenario
+    recorded = _recorded("switch_strategy", "solidary-to-selfish")
     spec = choose_controller("lqr", Ts=recorded.Ts)
     with pytest.raises(ControllerChoiceError) as info:
         with_controller(recorded, spec, "lqr")
