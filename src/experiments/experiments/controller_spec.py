@@ -174,7 +174,9 @@ def _shipped_hint(name: str) -> str:
 def _base_spec(text: str, base: str, recorded: ControllerSpec | None) -> ControllerSpec:
     """The controller ``BASE`` names (its ``params`` as given there)."""
     path = Path(base)
-    if path.suffix in (".yaml", ".yml") and path.is_file():
+    if path.suffix in (".yaml", ".yml"):
+        if not path.is_file():
+            raise _refuse(text, f"{base}: no such controller file", "", base)
         try:
             return load_controller_file(path)
         except ScenarioError as err:
@@ -226,7 +228,7 @@ def choose_controller(text: str, *, Ts: float, recorded: ControllerSpec | None =
     fields["Ts"] = Ts
     try:
         controller = make_controller(spec.type, fields)
-    except (FieldError, TypeError) as err:
+    except (TypeError, ValueError) as err:
         raise _refuse(text, f"{spec.name} ({spec.type}): {err}",
                       getattr(err, "field", ""), getattr(err, "value", None)) from None
     if pairs:
@@ -240,7 +242,7 @@ def choose_controller(text: str, *, Ts: float, recorded: ControllerSpec | None =
             changed = changed_fields(controller.config,
                                      typed_values(controller.config, values))
             controller = make_controller(spec.type, {**controller.config.as_dict(), **changed})
-        except (FieldError, TypeError) as err:
+        except (TypeError, ValueError) as err:
             raise _refuse(text, f"{spec.name} ({spec.type}): {err}",
                           getattr(err, "field", ""), getattr(err, "value", None)) from None
     chosen = name if name is not None else spec.name + _suffix(pairs)

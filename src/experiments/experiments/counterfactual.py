@@ -15,6 +15,7 @@ A bag without ``run.yaml`` (recorded from the graph) is read too: ``Ts`` is then
 
 from __future__ import annotations
 
+import math
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
@@ -90,14 +91,12 @@ class Counterfactual:
     def largest_difference(self) -> tuple[float, float]:
         """The largest ``|V_counterfactual - V_recorded|`` of each input over the samples
         both answered, V."""
-        rec = dict(zip(self.recorded.command_stamps_ns.tolist(), self.recorded.command,
-                       strict=True))
-        worst = [0.0, 0.0]
-        for ns, v in zip(self.data.command_stamps_ns.tolist(), self.data.command, strict=True):
-            if ns in rec:
-                for j in range(2):
-                    worst[j] = max(worst[j], abs(float(v[j] - rec[ns][j])))
-        return worst[0], worst[1]
+        _, mine, theirs = np.intersect1d(self.data.command_stamps_ns,
+                                         self.recorded.command_stamps_ns, return_indices=True)
+        if mine.size == 0:
+            return math.nan, math.nan
+        worst = np.max(np.abs(self.data.command[mine] - self.recorded.command[theirs]), axis=0)
+        return float(worst[0]), float(worst[1])
 
     def run_yaml(self) -> dict[str, Any]:
         """The content of its ``run.yaml``."""

@@ -124,6 +124,7 @@ def test_a_controller_file(tmp_path):
     ("smoke/pid", "name", "pid: not a controller of smoke (has: lqr, solidary-clipping,"
                           " selfish-constrained)"),
     ("nowhere/pid", "", "nowhere: not a scenario"),
+    ("missing.yaml", "", "missing.yaml: no such controller file"),
     ("epsac:stratgy=selfish", "stratgy", "stratgy: unknown parameter (did you mean"
                                          " 'strategy'?)"),
     ("epsac:N2=20", "N2", "N2: expected a list of integers (the parameter is an array,"
