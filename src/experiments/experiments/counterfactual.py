@@ -134,7 +134,7 @@ def counterfactual_name(bag: Path, controller: str) -> str:
     return f"{bag.name}__counterfactual__{controller}"
 
 
-def _Ts(recorded: RunData, bag: Path) -> float:
+def _sampling_time(recorded: RunData, bag: Path) -> float:
     """A bag without ``run.yaml``: its ``joint_states`` spacing, if uniform (to 1 µs)."""
     spacing = np.diff(recorded.stamps_ns) * 1e-9
     Ts = float(np.median(spacing))
@@ -164,7 +164,7 @@ def counterfactual(bag: str | Path, text: str, *, name: str | None = None,
     scenario = None
     if info.get("scenario") is not None:
         scenario = scenario_from_mapping(info["scenario"], source=f"{bag / 'run.yaml'}#scenario")
-    Ts = scenario.Ts if scenario is not None else _Ts(recorded, bag)
+    Ts = scenario.Ts if scenario is not None else _sampling_time(recorded, bag)
     own = scenario.controllers[0] if scenario is not None else None
     spec = choose_controller(text, Ts=Ts, recorded=own, name=name)
     replaced = None
