@@ -12,10 +12,12 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>heli_contract</exec_depend>
   <exec_depend>heli_sim</exec_depend>
   <exec_depend>epsac_controller</exec_depend>
   <exec_depend>lqr_controller</exec_depend>
+  <exec_depend>heli_nodes</exec_depend>
   <exec_depend>node_runtime</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

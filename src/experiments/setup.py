@@ -18,7 +18,7 @@ setup(
     ],
     install_requires=[
         "setuptools", "heli_contract", "heli_sim", "epsac_controller", "lqr_controller",
-        "node_runtime",
+        "heli_nodes", "node_runtime",
     ],
     zip_safe=True,
     maintainer="EPSAC helicopter maintainers",
@@ -32,6 +32,8 @@ setup(
     entry_points={
         "console_scripts": [
             "heli-experiments = experiments.cli:main",
+            "recorder_node = experiments.recorder_node:main",
+            "bag_player = experiments.bag_player:main",
         ],
     },
 )

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from experiments.bag_common import BagError
+from experiments.bag_reindex import unfinished_reason
 
 __all__ = ["RawTopic", "read_raw_topics"]
 
@@ -214,9 +215,14 @@ def read_raw_topics(path: str | Path, topics: Sequence[str], *,
     """Raw payloads of ``topics`` (those present) in the bag directory ``path``.
 
     The fast path reads ``metadata.yaml`` and the MCAP summaries only; anything it does
-    not handle (and ``exact=True``) goes through ``rosbags``' reader.
+    not handle (and ``exact=True``) goes through ``rosbags``' reader. A bag whose writer
+    did not finish (no ``metadata.yaml``, an MCAP file without summary) is refused with
+    the command that makes it whole (:mod:`experiments.bag_reindex`).
     """
     path = Path(path)
+    unfinished = unfinished_reason(path) if path.is_dir() else None
+    if unfinished is not None:
+        raise BagError(unfinished)
     if not exact:  # not a directory: no files here, and _open_reader refuses it
         files = _mcap_files(path)
         if files is not None:

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments.bag_common import BAG_VERSION, BagError, typestore
+from experiments.bag_common import BAG_VERSION, BagError, add_topic, typestore
 from experiments.cdr import (
     encode_diagnostic_array,
     encode_diagnostic_arrays,
@@ -198,15 +198,10 @@ def write_run_bag(path: str | Path, run: RunData, diagnostics: Sequence[Mapping[
         "/disturbance": {k: i for i, k in enumerate(steps["/disturbance"])},
         "/motor_voltages": {k: j for j, k in enumerate(cmd_steps)},
     }
-    ts = typestore()
     writer = Writer(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
     writer.open()
     try:
-        # No offered QoS profiles are recorded: every data topic of the graph uses the
-        # default (reliable, volatile, keep last 10: heli_contract.topics.CONTROL_QOS),
-        # which is what a player falls back to; a reliable /clock also serves rclpy's
-        # best-effort clock subscription (CLOCK_QOS).
-        conns = {topic: writer.add_connection(topic, msgtype, typestore=ts)
+        conns = {topic: add_topic(writer, topic, msgtype)
                  for topic, msgtype in BAG_TOPIC_TYPES.items()}
         write = writer.write
         c_clock, c_sp, c_dist = conns["/clock"], conns["/setpoint"], conns["/disturbance"]

@@ -4,6 +4,7 @@
     heli-experiments run SCENARIO [--out DIR]      one scenario (file, shipped name, bag dir)
     heli-experiments metrics BAG... [--window T0:T1] [--json FILE]
     heli-experiments report DIR                    figures and report.md from DIR/metrics.json
+    heli-experiments bag reindex BAG               make a bag whose writer died whole again
 
 Errors print one line ``heli-experiments: error: ...`` on stderr, naming the argument
 at fault, what was expected and, where there is one, the fix, and exit non-zero
@@ -149,7 +150,32 @@ def _parser() -> argparse.ArgumentParser:
                        " DIR/metrics.json and the bags it names.")
     p.add_argument("dir", type=Path, metavar="DIR")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
+    _add_bag_parser(sub)
     return parser
+
+
+def _add_bag_parser(sub: Any) -> None:
+    """``bag COMMAND``: tools for bag directories (``reindex``, as ``ros2 bag reindex``)."""
+    p = sub.add_parser("bag", help="tools for bag directories (reindex)",
+                       description="Tools for rosbag2/MCAP bag directories.")
+    bag_sub = p.add_subparsers(dest="bag_command", required=True, metavar="COMMAND")
+    r = bag_sub.add_parser("reindex", help="rebuild metadata.yaml and the MCAP summary",
+                           description="Rebuild metadata.yaml and the MCAP summary of a bag"
+                           " whose writer died (a killed recorder_node): its MCAP file is"
+                           " read up to the last complete record, rewritten with a summary"
+                           " and moved into place, with a new metadata.yaml; run.yaml is"
+                           " left as it is. A whole bag is rebuilt the same.")
+    r.add_argument("bag", type=Path, metavar="BAG")
+
+
+def _cmd_bag(args: argparse.Namespace) -> int:
+    from experiments.bag_reindex import reindex_bag
+
+    if not args.bag.is_dir():
+        raise CliError(f"{args.bag}: not a bag directory (no such directory)")
+    report = reindex_bag(args.bag)
+    print(f"reindexed {args.bag}: {report.summary()}")
+    return 0
 
 
 def _reporter(args: argparse.Namespace) -> Any:
@@ -269,7 +295,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
 
 _COMMANDS = {"reproduce": _cmd_reproduce, "run": _cmd_run, "metrics": _cmd_metrics,
-             "report": _cmd_report}
+             "report": _cmd_report, "bag": _cmd_bag}
 
 
 def _reason(err: BaseException) -> str:

@@ -79,6 +79,12 @@ def check_bag(path: Path) -> None:
     if kind is Kind.BAGS:
         raise ArgumentError(f"{path}: a directory of bags, not a bag; give the bags in it:"
                             f" {path}/*")
+    if kind is Kind.DIRECTORY:
+        from experiments.bag_reindex import unfinished_reason
+
+        unfinished = unfinished_reason(path)
+        if unfinished is not None:
+            raise ArgumentError(unfinished)
     raise ArgumentError(f"{path}: not a bag directory (it has no {METADATA}); {expected}")
 
 

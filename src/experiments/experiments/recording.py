@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import os
 import shutil
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import yaml
 
 from experiments.bag import write_run_bag
 from experiments.runner import RunResult
 
-__all__ = ["CONTROLLER_NODES", "record_run"]
+__all__ = ["CONTROLLER_NODES", "record_run", "write_run_yaml"]
 
 #: ``DiagnosticStatus.name`` per controller type: the node that would publish it.
 CONTROLLER_NODES = {"epsac": "epsac_controller", "lqr": "lqr_controller"}
@@ -30,12 +33,21 @@ def record_run(result: RunResult, bags_dir: str | Path) -> Path:
     write_run_bag(path, result.data, result.diagnostics,
                   controller_node=CONTROLLER_NODES.get(result.controller.type, "controller"))
     try:
-        text = yaml.safe_dump(result.run_yaml(), sort_keys=False, default_flow_style=None,
-                              width=100, allow_unicode=True)
-        (path / "run.yaml").write_text(
-            "# Written by heli-experiments: everything needed to repeat and re-analyse this"
-            " run.\n" + text, encoding="utf-8")
+        write_run_yaml(path, result.run_yaml(), "Written by heli-experiments: everything"
+                       " needed to repeat and re-analyse this run.")
     except BaseException:
         shutil.rmtree(path, ignore_errors=True)
         raise
     return path
+
+
+def write_run_yaml(bag: str | Path, doc: Mapping[str, Any], comment: str) -> Path:
+    """Write ``doc`` as ``bag/run.yaml`` under a ``# comment`` line, replacing a previous
+    one atomically (written beside it, then renamed); the file's path."""
+    text = yaml.safe_dump(dict(doc), sort_keys=False, default_flow_style=None, width=100,
+                          allow_unicode=True)
+    target = Path(bag) / "run.yaml"
+    tmp = target.with_name(f".run.yaml.{os.getpid()}.tmp")
+    tmp.write_text(f"# {comment}\n" + text, encoding="utf-8")
+    os.replace(tmp, target)
+    return target

@@ -32,6 +32,8 @@ if TYPE_CHECKING:
     from heli_sim import HeliPlant
 
 __all__ = [
+    "RUN_FORMAT",
+    "SEMANTICS",
     "PreparedRun",
     "RunResult",
     "build_controller",
@@ -41,6 +43,16 @@ __all__ = [
     "run_controller",
     "run_name",
 ]
+
+
+#: ``format`` of a bag directory's ``run.yaml``.
+RUN_FORMAT = "heli-experiments/run/1"
+#: ``semantics`` of ``run.yaml``: what one step of a run is.
+SEMANTICS = (
+    "the state published at t_k (joint_states) and the setpoint in force at t_k yield the"
+    " command (motor_voltages at t_k), applied with the disturbance in force at t_k over"
+    " [t_k, t_k+1) (zero-order hold); setpoint and disturbance are published at t_0 and on"
+    " change, and held")
 
 
 def run_name(scenario: Scenario, controller: ControllerSpec) -> str:
@@ -100,15 +112,11 @@ class RunResult:
     def run_yaml(self) -> dict[str, Any]:
         """The content of the bag directory's ``run.yaml`` (deterministic: no timings)."""
         return {
-            "format": "heli-experiments/run/1",
+            "format": RUN_FORMAT,
             "run": self.name,
             "scenario_name": self.scenario.name,
             "controller_name": self.controller.name,
-            "semantics": (
-                "the state published at t_k (joint_states) and the setpoint in force at t_k"
-                " yield the command (motor_voltages at t_k), applied with the disturbance in"
-                " force at t_k over [t_k, t_k+1) (zero-order hold); setpoint and"
-                " disturbance are published at t_0 and on change, and held"),
+            "semantics": SEMANTICS,
             "plant": plain(self.plant),
             "controller": {"name": self.controller.name, "type": self.controller.type,
                            "config": plain(self.controller.params)},
