@@ -62,8 +62,8 @@ TABLE: tuple[ParameterInfo, ...] = (
                   " nothing is played", range=(0.0, 1e9), read_only=True),
     ParameterInfo("publish_clock", True, "publish clock from the log times (the bag's own"
                   " /clock is then not played)", read_only=True),
-    ParameterInfo("wait_for_subscribers", 0, "start once every played topic has this many"
-                  " subscribers", range=(0, 1000), read_only=True),
+    ParameterInfo("wait_for_subscribers", 0, "start once every topic it publishes (clock"
+                  " included) has this many subscribers", range=(0, 1000), read_only=True),
     ParameterInfo("answer_topic", "motor_voltages", "lockstep: the topic of the answers"
                   " (Float64MultiArray stamped t_k)", read_only=True),
     ParameterInfo("lockstep_resend", 0.2, "lockstep: s of wall time without an answer after"
@@ -181,8 +181,8 @@ class BagPlayerNode(rt.Node):
         """Whether every played topic has ``wait_for_subscribers`` subscribers."""
         if self.wait_for <= 0:
             return True
-        short = [pub.topic_name for pub in self._pubs.values()
-                 if pub.get_subscription_count() < self.wait_for]
+        pubs = [*self._pubs.values(), *([self._clock_pub] if self._clock_pub else [])]
+        short = [pub.topic_name for pub in pubs if pub.get_subscription_count() < self.wait_for]
         if short and not self._waiting_logged:
             self._waiting_logged = True
             self.get_logger().info(f"waiting for {self.wait_for} subscriber(s) on"
