@@ -17,6 +17,7 @@ played, with one line of counts.
 
 from __future__ import annotations
 
+import sys
 import time
 from typing import Any
 
@@ -310,3 +311,7 @@ class BagPlayerNode(rt.Node):
 
 def main(args: list[str] | None = None) -> int:
     return rt.run_node(BagPlayerNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

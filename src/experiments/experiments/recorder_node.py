@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import sys
 import time
 from collections.abc import Callable
 from datetime import datetime
@@ -438,3 +439,7 @@ class RecorderNode(rt.Node):
 
 def main(args: list[str] | None = None) -> int:
     return rt.run_node(RecorderNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
