@@ -40,6 +40,22 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+def _loopback(tmp: Path) -> tuple[subprocess.Popen[bytes], dict[str, str]]:
+    """A ``zenoh_router`` process on a free loopback port, and the environment of the
+    processes that use it (own domain, its session configuration, the embedded runtime)."""
+    from node_runtime.embedded.session import write_session_config_file
+
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    router = subprocess.Popen([sys.executable, "-m", "node_runtime.router", "--listen",
+                               endpoint], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    config = write_session_config_file(tmp / "session.json5", [endpoint],
+                                       listen=["tcp/127.0.0.1:0"])
+    env = {**os.environ, "ZENOH_SESSION_CONFIG_URI": str(config), "NODE_RUNTIME": "embedded",
+           "ROS_DOMAIN_ID": str(150 + os.getpid() % 50), "ZENOH_ROUTER_CHECK_ATTEMPTS": "-1"}
+    time.sleep(1.0)  # the router's start
+    return router, env
+
+
 def _recorder(bag: Path, env: dict[str, str], *params: str) -> subprocess.Popen[bytes]:
     args = [a for p in (f"output:={bag}", *params) for a in ("-p", p)]
     log = bag.with_name(bag.name + ".log")
@@ -167,20 +183,11 @@ def main() -> int:
     parser.add_argument("--kills", type=int, default=3, help="SIGKILL rounds")
     args = parser.parse_args()
 
-    import zenoh
-
     import node_runtime.embedded as rt
-    from node_runtime.embedded.session import router_config, write_session_config_file
 
-    port = _free_port()
     tmp = Path(tempfile.mkdtemp(prefix="bench_recorder_"))
-    config = write_session_config_file(tmp / "session.json5", [f"tcp/127.0.0.1:{port}"],
-                                       listen=["tcp/127.0.0.1:0"])
-    os.environ.update({"ZENOH_SESSION_CONFIG_URI": str(config), "NODE_RUNTIME": "embedded",
-                       "ROS_DOMAIN_ID": str(150 + os.getpid() % 50),
-                       "ZENOH_ROUTER_CHECK_ATTEMPTS": "-1"})
-    env = dict(os.environ)
-    router = zenoh.open(router_config([f"tcp/127.0.0.1:{port}"], env={}))
+    router, env = _loopback(tmp)
+    os.environ.update(env)
     rt.init(args=["bench"])
     try:
         print(f"recorder_node throughput: joint_states for {args.seconds:g} s per rate via a"
@@ -204,7 +211,8 @@ def main() -> int:
               f" over {len(windows)} kills")
     finally:
         rt.shutdown()
-        router.close()
+        router.terminate()
+        router.wait(30)
         shutil.rmtree(tmp, ignore_errors=True)
     return 0
 

@@ -154,18 +154,20 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+_REINDEX = ("Rebuild metadata.yaml and the MCAP summary of a bag whose writer died (a killed"
+            " recorder_node): its MCAP file is read up to the last complete record, rewritten"
+            " with a summary and moved into place, with a new metadata.yaml; run.yaml is left"
+            " as it is. A whole bag is rebuilt the same.")
+
+
 def _add_bag_parser(sub: Any) -> None:
     """``bag COMMAND``: tools for bag directories (``reindex``, as ``ros2 bag reindex``)."""
-    p = sub.add_parser("bag", help="tools for bag directories (reindex)",
-                       description="Tools for rosbag2/MCAP bag directories.")
-    bag_sub = p.add_subparsers(dest="bag_command", required=True, metavar="COMMAND")
-    r = bag_sub.add_parser("reindex", help="rebuild metadata.yaml and the MCAP summary",
-                           description="Rebuild metadata.yaml and the MCAP summary of a bag"
-                           " whose writer died (a killed recorder_node): its MCAP file is"
-                           " read up to the last complete record, rewritten with a summary"
-                           " and moved into place, with a new metadata.yaml; run.yaml is"
-                           " left as it is. A whole bag is rebuilt the same.")
-    r.add_argument("bag", type=Path, metavar="BAG")
+    group = sub.add_parser("bag", help="tools for bag directories (reindex)",
+                           description="Tools for rosbag2/MCAP bag directories.")
+    commands = group.add_subparsers(dest="bag_command", required=True, metavar="COMMAND")
+    reindex = commands.add_parser("reindex", description=_REINDEX,
+                                  help="rebuild metadata.yaml and the MCAP summary")
+    reindex.add_argument("bag", type=Path, metavar="BAG")
 
 
 def _cmd_bag(args: argparse.Namespace) -> int:

@@ -5,6 +5,7 @@ small in-process bag to play."""
 from __future__ import annotations
 
 import time
+from collections import defaultdict
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -62,6 +63,23 @@ def live(harness: Any, monkeypatch: pytest.MonkeyPatch) -> Iterator[Live]:
     finally:
         hosted.close()
         context.try_shutdown()
+
+
+def _bag_messages(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
+    """``{topic: [(log time, CDR bytes), ...]}`` of a bag, in recorded order (rosbags)."""
+    from rosbags.rosbag2 import Reader
+
+    out: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
+    with Reader(bag) as reader:
+        for conn, t, data in reader.messages():
+            out[conn.topic].append((t, bytes(data)))
+    return out
+
+
+@pytest.fixture(scope="session")
+def bag_messages() -> Callable[[Path], dict[str, list[tuple[int, bytes]]]]:
+    """Read a bag's messages per topic: ``bag_messages(path)``."""
+    return _bag_messages
 
 
 @pytest.fixture(scope="module")

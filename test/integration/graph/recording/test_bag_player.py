@@ -15,16 +15,6 @@ from heli_nodes.qos import qos_profile
 from node_runtime.embedded.messages import get_message
 
 
-def _bag_messages(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
-    from rosbags.rosbag2 import Reader
-
-    out: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
-    with Reader(bag) as reader:
-        for conn, t, data in reader.messages():
-            out[conn.topic].append((t, bytes(data)))
-    return out
-
-
 def _listen(node: Any, topics: dict[str, str]) -> dict[str, list[bytes]]:
     """Raw subscriptions on ``{topic: type}``; what each receives, in order."""
     got: dict[str, list[bytes]] = defaultdict(list)
@@ -49,8 +39,9 @@ def _play(procs: Any, live: Any, bag: Path, *params: str) -> Any:
     return player
 
 
-def test_every_message_in_order_with_its_recorded_bytes_and_clock(procs, live, smoke_bag):
-    recorded = _bag_messages(smoke_bag)
+def test_every_message_in_order_with_its_recorded_bytes_and_clock(procs, live, smoke_bag,
+                                                                 bag_messages):
+    recorded = bag_messages(smoke_bag)
     got = _listen(live.node("listener"), {t: TOPICS[t].type for t in TOPICS})
     player = _play(procs, live, smoke_bag, "rate:=8.0")
     for name in TOPICS:
@@ -59,8 +50,8 @@ def test_every_message_in_order_with_its_recorded_bytes_and_clock(procs, live, s
                     " messages")
 
 
-def test_topic_selection_remap_and_start_offset(procs, live, smoke_bag):
-    recorded = _bag_messages(smoke_bag)
+def test_topic_selection_remap_and_start_offset(procs, live, smoke_bag, bag_messages):
+    recorded = bag_messages(smoke_bag)
     got = _listen(live.node("listener"), {
         "replay/joint_states": TOPICS["joint_states"].type,
         "joint_states": TOPICS["joint_states"].type, "setpoint": TOPICS["setpoint"].type,
@@ -80,8 +71,9 @@ def test_topic_selection_remap_and_start_offset(procs, live, smoke_bag):
 
 
 def test_lockstep_publishes_each_sample_only_after_the_answer_to_the_last(procs, live,
-                                                                          smoke_bag):
-    recorded = _bag_messages(smoke_bag)
+                                                                          smoke_bag,
+                                                                          bag_messages):
+    recorded = bag_messages(smoke_bag)
     node = live.node("controller")
     answers = node.create_publisher(get_message(TOPICS["motor_voltages"].type),
                                     "motor_voltages", qos_profile(CONTROL_QOS))

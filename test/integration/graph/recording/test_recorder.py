@@ -65,17 +65,7 @@ def _publish(live: Any, pubs: dict[str, Any], samples: range) -> dict[str, list[
     return sent
 
 
-def _recorded(bag: Path) -> dict[str, list[tuple[int, bytes]]]:
-    from rosbags.rosbag2 import Reader
-
-    out: dict[str, list[tuple[int, bytes]]] = defaultdict(list)
-    with Reader(bag) as reader:
-        for conn, t, data in reader.messages():
-            out[conn.topic].append((t, bytes(data)))
-    return out
-
-
-def _on_file(bag: Path, scratch: Path) -> dict[str, list[tuple[int, bytes]]]:
+def _on_file(bag: Path, scratch: Path, read: Any) -> dict[str, list[tuple[int, bytes]]]:
     """What the recorder's MCAP file holds now (a copy of it, reindexed: the running
     recorder's file is left alone)."""
     import shutil
@@ -86,7 +76,7 @@ def _on_file(bag: Path, scratch: Path) -> dict[str, list[tuple[int, bytes]]]:
     scratch.mkdir(parents=True)
     shutil.copy(bag / f"{bag.name}.mcap", scratch / f"{bag.name}.mcap")
     reindex_bag(scratch)
-    return _recorded(scratch)
+    return read(scratch)
 
 
 def _start(procs: Any, live: Any, bag: Path, topics: list[str], *args: str) -> tuple[Any, Any]:
@@ -100,7 +90,8 @@ def _start(procs: Any, live: Any, bag: Path, topics: list[str], *args: str) -> t
     return rec, pubs
 
 
-def test_the_bag_holds_what_was_published_and_sigint_finishes_it(procs, live, tmp_path):
+def test_the_bag_holds_what_was_published_and_sigint_finishes_it(procs, live, tmp_path,
+                                                                 bag_messages):
     bag = tmp_path / "graph_run"
     rec, pubs = _start(procs, live, bag, list(TOPICS))
     sent = _publish(live, pubs, range(150))
@@ -109,7 +100,7 @@ def test_the_bag_holds_what_was_published_and_sigint_finishes_it(procs, live, tm
     # shows it has everything (a busy machine may have it lag behind the publisher)
 
     def on_file() -> bool:
-        held = _on_file(bag, tmp_path / "copy")
+        held = _on_file(bag, tmp_path / "copy", bag_messages)
         return len(held.get("/joint_states", [])) == 150 and "/parameter_events" in held
 
     live.spin_until(on_file, 60, "every joint_states and the parameter event in the file")
@@ -117,7 +108,7 @@ def test_the_bag_holds_what_was_published_and_sigint_finishes_it(procs, live, tm
     rec.wait_for(r"finished .*graph_run: \d+ messages")
     assert sorted(p.name for p in bag.iterdir()) == ["graph_run.mcap", "metadata.yaml",
                                                      "run.yaml"]
-    recorded = _recorded(bag)
+    recorded = bag_messages(bag)
     for topic, payloads in sent.items():
         assert [d for _, d in recorded[topic]] == payloads, topic
         assert [t for t, _ in recorded[topic]] == [k * TS_NS for k in range(150)], topic
@@ -138,7 +129,8 @@ def test_the_bag_holds_what_was_published_and_sigint_finishes_it(procs, live, tm
 
 
 def test_sigkill_loses_at_most_the_last_flush_interval_and_reindex_repairs(procs, live,
-                                                                           tmp_path):
+                                                                           tmp_path,
+                                                                           bag_messages):
     bag = tmp_path / "killed"
     flush = 0.5
     rec, pubs = _start(procs, live, bag, ["clock", "setpoint", "joint_states",
@@ -155,7 +147,7 @@ def test_sigkill_loses_at_most_the_last_flush_interval_and_reindex_repairs(procs
         for topic, payloads in extra.items():
             sent[topic].extend(payloads)
         k += 25
-        js = _on_file(bag, tmp_path / "copy").get("/joint_states", [])
+        js = _on_file(bag, tmp_path / "copy", bag_messages).get("/joint_states", [])
         return bool(js) and js[-1][0] >= (k - 1 - 75) * TS_NS
 
     live.spin_until(caught_up, 60, "the recorder keeping up")
@@ -170,7 +162,7 @@ def test_sigkill_loses_at_most_the_last_flush_interval_and_reindex_repairs(procs
     repaired = subprocess.run([*CLI, "bag", "reindex", str(bag)], capture_output=True,
                               text=True, timeout=120, check=False)
     assert repaired.returncode == 0, repaired.stderr
-    recorded = _recorded(bag)
+    recorded = bag_messages(bag)
     stamps = [t for t, _ in recorded["/joint_states"]]
     kept = len(stamps)
     assert [d for _, d in recorded["/joint_states"]] == sent["/joint_states"][:kept]  # a prefix
