@@ -33,6 +33,8 @@ setup(
         "console_scripts": [
             "heli-experiments = experiments.cli:main",
             "scenario_node = experiments.scenario_node:main",
+            "recorder_node = experiments.recorder_node:main",
+            "bag_player = experiments.bag_player:main",
         ],
     },
 )

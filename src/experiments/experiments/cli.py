@@ -6,6 +6,7 @@
     heli-experiments report DIR                    figures and report.md from DIR/metrics.json
     heli-experiments counterfactual BAG --controller SPEC   another controller, open loop
     heli-experiments rerun BAG --controller SPEC   the bag's scenario again, closed loop
+    heli-experiments bag reindex BAG               make a bag whose writer died whole again
 
 Errors print one line ``heli-experiments: error: ...`` on stderr, naming the argument
 at fault, what was expected and, where there is one, the fix, and exit non-zero
@@ -152,6 +153,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("dir", type=Path, metavar="DIR")
     p.add_argument("--no-figures", action="store_true", help="skip the figures")
     _what_if_parsers(sub)
+    _add_bag_parser(sub)
     return parser
 
 
@@ -188,6 +190,32 @@ def _what_if_parsers(sub: Any) -> None:
                        help="leave out the recorded run's scheduled parameter changes")
         p.add_argument("--no-figures", action="store_true", help="skip the figures")
     rerun.add_argument("-q", "--quiet", action="store_true", help="print no progress")
+
+
+_REINDEX = ("Rebuild metadata.yaml and the MCAP summary of a bag whose writer died (a killed"
+            " recorder_node): its MCAP file is read up to the last complete record, rewritten"
+            " with a summary and moved into place, with a new metadata.yaml; run.yaml is left"
+            " as it is. A whole bag is rebuilt the same.")
+
+
+def _add_bag_parser(sub: Any) -> None:
+    """``bag COMMAND``: tools for bag directories (``reindex``, as ``ros2 bag reindex``)."""
+    group = sub.add_parser("bag", help="tools for bag directories (reindex)",
+                           description="Tools for rosbag2/MCAP bag directories.")
+    commands = group.add_subparsers(dest="bag_command", required=True, metavar="COMMAND")
+    reindex = commands.add_parser("reindex", description=_REINDEX,
+                                  help="rebuild metadata.yaml and the MCAP summary")
+    reindex.add_argument("bag", type=Path, metavar="BAG")
+
+
+def _cmd_bag(args: argparse.Namespace) -> int:
+    from experiments.bag_reindex import reindex_bag
+
+    if not args.bag.is_dir():
+        raise CliError(f"{args.bag}: not a bag directory (no such directory)")
+    report = reindex_bag(args.bag)
+    print(f"reindexed {args.bag}: {report.summary()}")
+    return 0
 
 
 def _reporter(args: argparse.Namespace) -> Any:
@@ -343,7 +371,8 @@ def _cmd_rerun(args: argparse.Namespace) -> int:
 
 
 _COMMANDS = {"reproduce": _cmd_reproduce, "run": _cmd_run, "metrics": _cmd_metrics,
-             "report": _cmd_report, "counterfactual": _cmd_counterfactual, "rerun": _cmd_rerun}
+             "report": _cmd_report, "counterfactual": _cmd_counterfactual, "rerun": _cmd_rerun,
+             "bag": _cmd_bag}
 
 
 def _reason(err: BaseException) -> str:

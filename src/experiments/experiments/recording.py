@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -13,7 +14,7 @@ from experiments.bag import write_run_bag
 from experiments.rundata import RunData
 from experiments.runner import RunResult
 
-__all__ = ["CONTROLLER_NODES", "record_run", "write_bag_directory"]
+__all__ = ["CONTROLLER_NODES", "record_run", "write_bag_directory", "write_run_yaml"]
 
 #: ``DiagnosticStatus.name`` per controller type: the node that would publish it.
 CONTROLLER_NODES = {"epsac": "epsac_controller", "lqr": "lqr_controller"}
@@ -40,7 +41,7 @@ def write_bag_directory(path: Path, data: RunData, diagnostics: Sequence[Mapping
                         controller_type: str, run_yaml: Mapping[str, Any], header: str) -> Path:
     """Write the bag directory ``path`` (must not exist): the bag of ``data`` and
     ``diagnostics`` (published as the node of ``controller_type``) and ``run.yaml``
-    holding ``run_yaml`` under the comment line ``header``.
+    holding ``run_yaml`` under the comment line ``header`` (:func:`write_run_yaml`).
 
     Returns:
         ``path``. Nothing is left behind if writing fails.
@@ -48,10 +49,20 @@ def write_bag_directory(path: Path, data: RunData, diagnostics: Sequence[Mapping
     write_run_bag(path, data, diagnostics,
                   controller_node=CONTROLLER_NODES.get(controller_type, "controller"))
     try:
-        text = yaml.safe_dump(dict(run_yaml), sort_keys=False, default_flow_style=None,
-                              width=100, allow_unicode=True)
-        (path / "run.yaml").write_text(header + "\n" + text, encoding="utf-8")
+        write_run_yaml(path, run_yaml, header.removeprefix("#").strip())
     except BaseException:
         shutil.rmtree(path, ignore_errors=True)
         raise
     return path
+
+
+def write_run_yaml(bag: str | Path, doc: Mapping[str, Any], comment: str) -> Path:
+    """Write ``doc`` as ``bag/run.yaml`` under a ``# comment`` line, replacing a previous
+    one atomically (written beside it, then renamed); the file's path."""
+    text = yaml.safe_dump(dict(doc), sort_keys=False, default_flow_style=None, width=100,
+                          allow_unicode=True)
+    target = Path(bag) / "run.yaml"
+    tmp = target.with_name(f".run.yaml.{os.getpid()}.tmp")
+    tmp.write_text(f"# {comment}\n" + text, encoding="utf-8")
+    os.replace(tmp, target)
+    return target
