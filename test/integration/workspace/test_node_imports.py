@@ -23,9 +23,11 @@ SEAM = {"node_runtime", "node_runtime.msg", "node_runtime.srv"}
 MIDDLEWARE = {"rclpy", "rcl_interfaces", "rosidl_runtime_py", "rosidl_parser",
               "builtin_interfaces", "std_msgs", "sensor_msgs", "diagnostic_msgs",
               "rosgraph_msgs", "message_filters", "zenoh"}
-#: What only the embedded runtime has: ``create_subscription(..., raw=True)``, a
-#: subscription's ``last_attachment``, a node's ``callback_errors``.
-EMBEDDED_KEYWORDS = {"raw"}
+#: What only the embedded runtime has: a subscription's ``last_attachment``, a node's
+#: ``callback_errors``. (``create_subscription(..., raw=True)`` and publishing bytes are
+#: rclpy's too: its Jazzy ``Node.create_subscription`` takes ``raw``.) No keyword is
+#: embedded-only today; the check stays for the next one.
+EMBEDDED_KEYWORDS: set[str] = set()
 EMBEDDED_ATTRIBUTES = {"last_attachment", "callback_errors"}
 
 
@@ -89,7 +91,6 @@ def test_node_modules_use_only_the_seam(path):
     ("from node_runtime import embedded_binding", "imports node_runtime.embedded_binding"),
     ("import node_runtime.rclpy_binding", "imports node_runtime.rclpy_binding"),
     ("importlib.import_module('rclpy')", "imports the middleware rclpy"),
-    ("node.create_subscription(T, 'x', cb, 10, raw=True)", "embedded-only option raw="),
     ("n = node.callback_errors", "embedded-only attribute callback_errors"),
 ])
 def test_the_check_finds_what_would_not_run_on_rclpy(source, why):
@@ -101,3 +102,10 @@ def test_the_seam_is_allowed():
     assert violations("import node_runtime as rt\nfrom node_runtime.msg import JointState\n"
                       "from node_runtime import ParameterSpec, run_node\n"
                       "from node_runtime.srv import SetParameters\n") == []
+
+
+def test_the_keyword_check_finds_an_embedded_only_keyword(monkeypatch):
+    monkeypatch.setitem(globals(), "EMBEDDED_KEYWORDS", {"intra_only"})
+    found = violations("node.create_subscription(T, 'x', cb, 10, intra_only=True)")
+    assert len(found) == 1 and "embedded-only option intra_only=" in found[0], found
+    assert violations("node.create_subscription(T, 'x', cb, 10, raw=True)") == []
