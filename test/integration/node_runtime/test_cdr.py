@@ -1,9 +1,11 @@
 """The generated CDR codecs (node_runtime.embedded.cdr) against rosbags' own, for every type
 of the Jazzy store (and the registered services): the same bytes out, the same messages
-in, the same payloads refused."""
+in, the same payloads refused. On the same random messages: the generated deep copies of
+intra-process delivery (node_runtime.embedded.message_copy)."""
 
 from __future__ import annotations
 
+import array
 import random
 import struct
 
@@ -12,7 +14,8 @@ import pytest
 
 from node_runtime.embedded import cdr
 from node_runtime.embedded.fields import BoolList, NumericSequence
-from node_runtime.embedded.messages import get_message
+from node_runtime.embedded.message_copy import copy_message
+from node_runtime.embedded.messages import Message, get_message
 from node_runtime.embedded.serialization import (
     deserialize,
     deserialize_rosbags,
@@ -158,3 +161,29 @@ def test_generated_source_is_readable() -> None:
                       NumericSequence, BoolList)
     assert "def encode(m):" in text and "def decode_le(b):" in text
     assert "numpy" not in text and "_np." not in text  # no numpy for sequences
+
+
+def _shared_mutable_parts(a, b, path: str = "msg") -> list[str]:
+    """Where ``a`` and ``b`` (equal messages) share a mutable object."""
+    if isinstance(a, (Message, list, array.array, np.ndarray)) and a is b:
+        return [path]
+    if isinstance(a, Message):
+        return [p for f in a.__msgfields__ for p in _shared_mutable_parts(
+            getattr(a, f.name), getattr(b, f.name), f"{path}.{f.name}")]
+    if isinstance(a, list):
+        return [p for i, (x, y) in enumerate(zip(a, b, strict=True))
+                for p in _shared_mutable_parts(x, y, f"{path}[{i}]")]
+    return []
+
+
+@pytest.mark.parametrize("name", ALL_TYPES)
+def test_every_type_copies_deeply(name: str) -> None:
+    cls = get_message(name)
+    rng = random.Random(f"copy {name}")
+    for msg in [cls(), *(random_message(cls, rng) for _ in range(3))]:
+        copied = copy_message(msg)
+        assert type(copied) is cls and copied == msg
+        assert serialize(copied) == serialize(msg)
+        assert _shared_mutable_parts(msg, copied) == []
+        for f in cls.__msgfields__:                   # the Python types stay rclpy's
+            assert type(getattr(copied, f.name)) is type(getattr(msg, f.name)), f.name

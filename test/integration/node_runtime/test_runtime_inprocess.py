@@ -119,7 +119,9 @@ def test_malformed_and_oversized_payloads_are_counted_and_dropped(context, spin,
     monkeypatch.setattr(endpoint_module, "MAX_PAYLOAD_BYTES", 64)
     raw.put(bytes(65))
     pub.publish(String(data="after"))
-    assert spin(executor, lambda: got == ["after"], 3.0)
+    # "after" takes the intra-process path, which may overtake the raw puts on Zenoh (a
+    # different publisher): wait for all four.
+    assert spin(executor, lambda: got == ["after"] and sub.stats.received == 4, 3.0)
     assert sub.stats.dropped_malformed == 2
     assert sub.stats.dropped_oversized == 1
     assert sub.stats.delivered == 1

@@ -3,7 +3,8 @@ graph cache, entity ids, signal handling and orderly shutdown.
 
 ``init()`` opens the session (config from :mod:`.session`), subscribes to
 ``@ros2_lv/<domain>/**`` with history (the graph cache, as rmw_zenoh does at context
-initialisation), and installs SIGINT/SIGTERM handlers. ``shutdown()`` destroys every node
+initialisation), and installs SIGINT/SIGTERM handlers. Publications between entities of
+one context take the intra-process path (:mod:`.intra_process`). ``shutdown()`` destroys every node
 (undeclaring their liveliness tokens) and closes the session; an ``atexit`` hook does the
 same if the program forgets.
 """
@@ -22,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 from .args import RosArgs, parse_ros_args
 from .exceptions import NotInitializedException
+from .intra_process import IntraProcess
 from .liveliness import EntityKind, Token, subscription_keyexpr
 from .logger import get_logger, set_default_level, set_logger_level
 from .session import domain_id_from_env, session_config
@@ -42,6 +44,8 @@ class GraphCache:
         self._tokens: dict[str, Token] = {}
         self._cond = threading.Condition()
         self.malformed = 0
+        #: Changes with every change of the graph (cheap test for "still the same").
+        self.generation = 0
 
     def on_sample(self, sample: Any) -> None:
         key = str(sample.key_expr)
@@ -56,6 +60,7 @@ class GraphCache:
                 except ValueError:
                     self.malformed += 1
                     return
+            self.generation += 1
             self._cond.notify_all()
 
     def tokens(self, kind: EntityKind | None = None) -> list[Token]:
@@ -90,6 +95,8 @@ class Context:
         self._on_shutdown: list[Callable[[], None]] = []
         self._graph_sub: Any = None
         self.graph = GraphCache()
+        #: Publishers and subscriptions of this context, for intra-process delivery.
+        self.intra_process = IntraProcess()
         self.args = RosArgs()
         self.domain_id = 0
         self.zid = ""

@@ -5,6 +5,8 @@ AdvancedSubscriber with history, late-publisher detection and, when RELIABLE, he
 recovery, as rmw_zenoh Jazzy >= 0.2.2 does). Samples are decoded on arrival, on Zenoh's
 thread, and wait in a KEEP_LAST(depth) queue until the executor runs the callback, like
 rmw's queue; malformed, oversized and overflowing samples are counted (``stats``).
+Publishers of the same Context deliver into that queue directly (:mod:`.intra_process`);
+their samples arriving through Zenoh as well are recognised by the GID and dropped.
 """
 
 from __future__ import annotations
@@ -25,6 +27,10 @@ if TYPE_CHECKING:
 
 __all__ = ["Subscription"]
 
+#: Where the publisher's GID starts in the attachment (after sequence number, timestamp
+#: and the GID's length byte).
+_GID_START = att.ATTACHMENT_SIZE - att.GID_SIZE
+
 
 class Subscription(Endpoint):
     """``rclpy.subscription.Subscription``: samples wait in a KEEP_LAST queue."""
@@ -44,6 +50,8 @@ class Subscription(Endpoint):
         q = self.qos_profile
         self._inbox: collections.deque[tuple[Any, bytes | None]] = collections.deque(
             maxlen=None if q.history == HistoryPolicy.KEEP_ALL else q.depth)
+        self._last_attachment: bytes | None = None
+        self._local_gids = self._context.intra_process.local_gids
         session = self._context.session
         handler = callback_handler(self._on_sample)
         if q.durability == DurabilityPolicy.TRANSIENT_LOCAL:
@@ -55,21 +63,53 @@ class Subscription(Endpoint):
                 subscriber_detection=True)
         else:
             self._sub = session.declare_subscriber(self._keyexpr, handler)
+        self._context.intra_process.add_subscription(
+            self, replay=q.durability == DurabilityPolicy.TRANSIENT_LOCAL)
         self._declare_token()
-        self.last_attachment: att.Attachment | None = None
 
     @property
     def topic_name(self) -> str:
         return self._name
 
+    @property
+    def last_attachment(self) -> att.Attachment | None:
+        """The attachment of the message last handed to the callback (None if it had
+        none, or not rmw_zenoh's layout)."""
+        data = self._last_attachment
+        if data is None:
+            return None
+        try:
+            return att.decode(data)
+        except ValueError:
+            return None
+
     def _on_sample(self, sample: Any) -> None:  # Zenoh thread
+        attachment = sample.attachment
+        attachment_bytes = None if attachment is None else attachment.to_bytes()
+        if attachment_bytes is not None and \
+                attachment_bytes[_GID_START:] in self._local_gids:
+            return  # from a publisher of this Context: delivered to us directly
         payload = sample.payload
         if not self._receive(payload):
             return
         # Wake the spinning thread now: its OS wake-up overlaps the decoding below (it
         # cannot run Python before this callback returns anyway, the GIL is ours).
         self._node.wake()
-        data = payload.to_bytes()
+        self._decode_and_queue(payload.to_bytes(), attachment_bytes)
+
+    def deliver_payload(self, payload: bytes, attachment: bytes) -> None:
+        """A local publisher's CDR bytes (intra-process): decoded (unless ``raw``) and
+        queued as a sample from Zenoh would be."""
+        if self._receive(payload):
+            self._decode_and_queue(payload, attachment)
+
+    def deliver_message(self, msg: Message, attachment: bytes) -> None:
+        """A local publisher's message, already a copy of our own (intra-process)."""
+        if not self._destroyed:
+            self.stats.received += 1
+            self._queue(msg, attachment)
+
+    def _decode_and_queue(self, data: bytes, attachment: bytes | None) -> None:
         if self.raw:
             msg: Any = data
         else:
@@ -81,11 +121,13 @@ class Subscription(Endpoint):
                     f"dropped a malformed {self._type_name} sample on {self._name} "
                     f"({len(data)} bytes): {exc}", throttle_duration_sec=5.0)
                 return
-        attachment = sample.attachment
+        self._queue(msg, attachment)
+
+    def _queue(self, msg: Any, attachment: bytes | None) -> None:
         inbox = self._inbox
         if inbox.maxlen is not None and len(inbox) >= inbox.maxlen:
             self.stats.dropped_overflow += 1
-        inbox.append((msg, None if attachment is None else attachment.to_bytes()))
+        inbox.append((msg, attachment))
         self._node.wake(self)
 
     def queued(self) -> int:
@@ -97,10 +139,7 @@ class Subscription(Endpoint):
         except IndexError:
             return False
         if attachment is not None:
-            try:
-                self.last_attachment = att.decode(attachment)
-            except ValueError:
-                self.last_attachment = None
+            self._last_attachment = attachment
         self.stats.delivered += 1
         ok, _ = self._node.run_callback(self.callback, (msg,),
                                         what=f"subscription callback on {self._name}")
@@ -110,6 +149,11 @@ class Subscription(Endpoint):
 
     def get_publisher_count(self) -> int:
         return self._count_matching(EntityKind.PUBLISHER)
+
+    def destroy(self) -> None:
+        if not self._destroyed:
+            self._context.intra_process.remove_subscription(self)
+        super().destroy()
 
     def _zenoh_entity(self) -> Any:
         return self._sub
