@@ -125,21 +125,82 @@ def test_sim_time_timer_driven_by_a_clock_publisher(procs) -> None:
     assert len(timer.matching(r"tick \d+ at")) == 10          # the clock stopped at 1.0 s
 
 
+#: A service client process: calls add_two_ints(k, 1000) every 0.1 s, prints each sum.
+_ADDER_CLIENT = """
+import itertools, node_runtime as rt
+rt.init()
+node = rt.Node('adder_client')
+cli = node.create_client(rt.get_service('example_interfaces/srv/AddTwoInts'), 'add_two_ints')
+print('client up', flush=True)
+for k in itertools.count():
+    request = cli.srv_type.Request(a=k, b=1000)
+    try:
+        print(f'sum {cli.call(request, timeout_sec=1.0).sum}', flush=True)
+    except Exception as exc:
+        print(f'no reply: {type(exc).__name__}', flush=True)
+    rt.spin_once(node, timeout_sec=0.1)
+"""
+
+
+def _heard(proc) -> list[int]:
+    return [int(m) for line in proc.matching(r"I heard: \[Hello World: \d+\]")
+            for m in re.findall(r"(\d+)\]$", line)]
+
+
 def test_router_restart_is_reconnected(make_harness) -> None:
+    """After a router restart the nodes declared before it keep working: the same
+    publisher/subscription pair keeps exchanging, the same client gets replies from the
+    same server, and every token is announced again (a new listener finds the talker)."""
     h = make_harness(90 + int(time.time()) % 10)
     try:
         h.router.start()
-        h.node("talker", "-p", "period:=0.1")
+        talker = h.node("talker", "-p", "period:=0.1")
         first = h.node("listener")
+        server = h.node("add_two_ints_server")
+        client = h.spawn("-c", _ADDER_CLIENT)
         first.wait_for("I heard", timeout=15)
+        client.wait_for(r"^sum 1\d{3}$", timeout=20)
         h.router.stop()
         time.sleep(1.0)
+        heard_before = max(_heard(first))
+        sums_before = len(client.matching(r"^sum "))
         h.router.start()
         second = h.node("listener")                # discovers the talker via the new router
         second.wait_for("I heard", timeout=20, count=3)
-        h.wait_graph(lambda names: {"/talker", "/listener"} <= set(names), timeout=15)
+        h.wait_graph(lambda names: {"/talker", "/listener", "/add_two_ints_server",
+                                    "/adder_client"} <= set(names), timeout=15)
+        # the pair and the client/server declared before the restart, still working
+        first.wait_for(r"I heard", timeout=20, count=len(_heard(first)) + 3)
+        assert max(_heard(first)) > heard_before + 2
+        client.wait_for(r"^sum ", timeout=20, count=sums_before + 3)
+        sums = [int(line.split()[1]) for line in client.matching(r"^sum ")]
+        assert sums == sorted(sums) and all(1000 <= s for s in sums)
+        server.wait_for(r"Incoming request", count=len(sums))
+        assert "/add_two_ints" in h.wait_graph(
+            lambda lines: "/add_two_ints" in lines, verb=("service", "list"))
+        assert not talker.matching("Traceback") and not client.matching("Traceback")
     finally:
         h.cleanup()
+
+
+def test_a_composition_and_a_remote_listener_both_hear_every_message(procs) -> None:
+    """talker and listener in one process (intra-process delivery), a second listener in
+    another process (Zenoh): each hears every message, once, in order, from its first."""
+    remote = procs.node("listener", "-r", "__node:=remote_listener")
+    procs.wait_graph(lambda names: "/remote_listener" in names, timeout=15)
+    both = procs.node("talker_listener", "-p", "period:=0.02")
+    remote.wait_for(r"I heard: \[Hello World: \d+\]", timeout=20, count=40)
+    both.wait_for(r"I heard: \[Hello World: \d+\]", timeout=20, count=40)
+    assert both.stop(signal.SIGTERM) == 0
+    published = [int(m) for line in both.matching(r"Publishing: 'Hello World: \d+'")
+                 for m in re.findall(r"(\d+)'$", line)]
+    time.sleep(0.5)                                # the last ones reach the remote
+    local, heard = _heard(both), _heard(remote)
+    assert published == list(range(len(published)))
+    # every one, once, in order (SIGTERM may come between the last publish and its turn)
+    assert local == published[:len(local)] and len(published) - len(local) <= 1
+    assert heard == published[heard[0]:]          # every one from its first on
+    assert heard[0] < 25                           # matched from (about) the start
 
 
 def test_sigterm_without_spinning_still_shuts_down(procs) -> None:
