@@ -54,6 +54,7 @@ class SingleThreadedExecutor:
 
         self._context = context or default_context
         self._nodes: list[Node] = []
+        self._node_order: tuple[Node, ...] = ()  # the same, replaced on change: read lock-free
         # None on the queue: a bare wake-up (look at the timers and for shutdown again)
         self._queue: queue.SimpleQueue[Executable | None] = queue.SimpleQueue()
         self._is_shutdown = False
@@ -74,6 +75,7 @@ class SingleThreadedExecutor:
             if node in self._nodes:
                 return False
             self._nodes.append(node)
+            self._node_order = tuple(self._nodes)
         node.attach_executor(self)
         return True
 
@@ -81,6 +83,7 @@ class SingleThreadedExecutor:
         with self._lock:
             if node in self._nodes:
                 self._nodes.remove(node)
+                self._node_order = tuple(self._nodes)
         node.detach_executor(self)
 
     def get_nodes(self) -> list[Node]:
@@ -100,9 +103,10 @@ class SingleThreadedExecutor:
 
     # -- spinning ----------------------------------------------------------------------
     def _check_shutdown(self) -> None:
-        if self._context.shutdown_requested or not self._context.ok():
-            if self._context.ok():
-                self._context.try_shutdown()
+        context = self._context
+        if context.shutdown_requested or not context.ok():
+            if context.ok():
+                context.try_shutdown()
             raise ExternalShutdownException()
 
     def spin(self) -> None:
@@ -119,8 +123,8 @@ class SingleThreadedExecutor:
 
     def _ready_timer(self) -> tuple[Timer | None, float | None]:
         wait: float | None = None
-        for node in list(self._nodes):
-            for timer in node.timers:
+        for node in self._node_order:
+            for timer in node.timer_entities:
                 if timer.is_ready():
                     return timer, 0.0
                 t = timer.wall_timeout()
@@ -131,17 +135,19 @@ class SingleThreadedExecutor:
     def _spin_once(self, timeout_sec: float | None) -> None:
         self._check_shutdown()
         deadline = None if timeout_sec is None else time.monotonic() + max(0.0, timeout_sec)
+        wake_queue = self._queue
         while True:
             timer, wait = self._ready_timer()
             if timer is not None:
                 timer.execute_one()
                 return
-            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
-            if wait is None or (remaining is not None and remaining < wait):
-                wait = remaining
+            if deadline is not None:
+                remaining = max(0.0, deadline - time.monotonic())
+                if wait is None or remaining < wait:
+                    wait = remaining
             try:
-                item = self._queue.get(timeout=wait) if wait is None or wait > 0 \
-                    else self._queue.get_nowait()
+                item = wake_queue.get(timeout=wait) if wait is None or wait > 0 \
+                    else wake_queue.get_nowait()
             except queue.Empty:
                 item = None
                 if deadline is not None and time.monotonic() >= deadline:
@@ -152,12 +158,12 @@ class SingleThreadedExecutor:
             self._check_shutdown()
             if self._is_shutdown:
                 return
-            if item is not None and item.node in self._nodes:
+            if item is not None and item.node in self._node_order:
                 if item.execute_one():
                     return
             # Past the deadline, what is queued still gets its turn (without waiting): a
             # bare wake-up or a stale entity ahead of a ready one must not use up the call.
-            if deadline is not None and time.monotonic() >= deadline and self._queue.empty():
+            if deadline is not None and time.monotonic() >= deadline and wake_queue.empty():
                 return
 
     def spin_until_future_complete(self, future: Future,

@@ -155,12 +155,22 @@ def _build_class(name: str) -> type[Message]:
 
 
 def _make_init(fields: tuple[Field, ...]) -> Callable[..., None]:
-    """A generated ``__init__``: defaults assigned inline when no keyword is given."""
-    env: dict[str, Any] = {"_base_init": Message.__init__}
+    """A generated ``__init__``: defaults assigned inline, keywords checked field by field
+    (unknown keywords refused by :meth:`Message.__init__`, which names them)."""
+    env: dict[str, Any] = {"_base_init": Message.__init__, "_missing": object(),
+                           "_names": frozenset(f.name for f in fields)}
     lines = ["def __init__(self, **kwargs):",
              "    if kwargs:",
-             "        _base_init(self, **kwargs)",
-             "        return"]
+             "        if not _names.issuperset(kwargs):",
+             "            _base_init(self, **kwargs)",
+             "            return",
+             "        get = kwargs.get"]
+    for i, f in enumerate(fields):
+        env[f"_k{i}"] = f.check
+        default = f"_v{i}" if f.kind == "prim" else f"_d{i}()"
+        lines.append(f"        v = get({f.name!r}, _missing)")
+        lines.append(f"        self._{f.name} = {default} if v is _missing else _k{i}(v)")
+    lines.append("        return")
     for i, f in enumerate(fields):
         if f.kind == "prim":
             env[f"_v{i}"] = f.default()

@@ -7,7 +7,8 @@ expect.
 
 Besides rclpy's API a node offers its entities (:mod:`.endpoint`, :mod:`.timer`) and its
 executor a small protocol: ``liveliness_token``, ``wake``, ``has_executor``,
-``run_callback``, ``forget_entity``, ``attach_executor`` and ``detach_executor``.
+``run_callback``, ``forget_entity``, ``timer_entities``, ``attach_executor`` and
+``detach_executor``.
 """
 
 from __future__ import annotations
@@ -128,6 +129,7 @@ class Node:
         self._services: set[Service] = set()
         self._clients: set[Client] = set()
         self._timers: set[Timer] = set()
+        self._timer_order: tuple[Timer, ...] = ()  # the same timers, in creation order
         self._other_clocks: set[ROSClock] = set()  # clocks of timers not on the node's own
         self.callback_errors = 0
         self._destroyed = False
@@ -225,7 +227,7 @@ class Node:
 
     @property
     def timers(self) -> list[Timer]:
-        return list(self._timers)
+        return list(self._timer_order)
 
     # -- the protocol of the node's entities and executor --------------------------------
     @property
@@ -251,6 +253,11 @@ class Node:
 
     def has_executor(self) -> bool:
         return self.executor is not None
+
+    @property
+    def timer_entities(self) -> tuple[Timer, ...]:
+        """The node's timers in creation order, without a copy (what the executor polls)."""
+        return self._timer_order
 
     def wake(self, entity: Executable | None = None) -> None:
         """Queue ``entity``'s turn on the node's executor (without one: a wake-up for the
@@ -278,6 +285,7 @@ class Node:
             self._clients.discard(entity)
         else:
             self._timers.discard(entity)
+            self._timer_order = tuple(t for t in self._timer_order if t is not entity)
 
     def _count_error(self) -> None:
         self.callback_errors += 1
@@ -353,6 +361,7 @@ class Node:
             clock.add_change_callback(self.wake)  # once per clock, removed with the node
             self._other_clocks.add(clock)
         self._timers.add(timer)
+        self._timer_order = (*self._timer_order, timer)
         self.wake()
         return timer
 
