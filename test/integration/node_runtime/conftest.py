@@ -39,20 +39,31 @@ def inproc_router(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str
         router.close()
 
 
-@pytest.fixture
-def context(inproc_router: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> Iterator[Any]:
-    """An initialised embedded Context of its own (no signal handlers), shut down after."""
+def _initialised_context(inproc_router: dict[str, Any]) -> Iterator[Any]:
     from node_runtime.embedded import Context
 
-    monkeypatch.setenv("ZENOH_SESSION_CONFIG_URI", str(inproc_router["config"]))
-    monkeypatch.setenv("ZENOH_ROUTER_CHECK_ATTEMPTS", "-1")
-    monkeypatch.delenv("ZENOH_CONFIG_OVERRIDE", raising=False)
     ctx = Context()
     ctx.init(["test"], domain_id=inproc_router["domain_id"], install_signal_handlers=False)
     try:
         yield ctx
     finally:
         ctx.try_shutdown()
+
+
+@pytest.fixture
+def context(inproc_router: dict[str, Any], monkeypatch: pytest.MonkeyPatch) -> Iterator[Any]:
+    """An initialised embedded Context of its own (no signal handlers), shut down after."""
+    monkeypatch.setenv("ZENOH_SESSION_CONFIG_URI", str(inproc_router["config"]))
+    monkeypatch.setenv("ZENOH_ROUTER_CHECK_ATTEMPTS", "-1")
+    monkeypatch.delenv("ZENOH_CONFIG_OVERRIDE", raising=False)
+    yield from _initialised_context(inproc_router)
+
+
+@pytest.fixture
+def remote(inproc_router: dict[str, Any], context: Any) -> Iterator[Any]:
+    """A second initialised Context in this process beside ``context``: its own Zenoh
+    session, so remote to it (no intra-process delivery between the two)."""
+    yield from _initialised_context(inproc_router)
 
 
 def spin_until(executor: Any, predicate: Callable[[], bool], timeout: float = 5.0) -> bool:

@@ -6,20 +6,11 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Iterator
 from typing import Any
 
 import pytest
 
-from node_runtime.embedded import (
-    Context,
-    DurabilityPolicy,
-    HistoryPolicy,
-    Node,
-    QoSProfile,
-    ReliabilityPolicy,
-    SingleThreadedExecutor,
-)
+import node_runtime.embedded as rt
 from node_runtime.embedded import attachment as att
 from node_runtime.embedded import publisher as publisher_module
 from node_runtime.embedded.messages import get_message
@@ -28,19 +19,9 @@ from node_runtime.embedded.serialization import serialize_rosbags
 String = get_message("std_msgs/msg/String")
 JointState = get_message("sensor_msgs/msg/JointState")
 Float64MultiArray = get_message("std_msgs/msg/Float64MultiArray")
-LATCHED = QoSProfile(depth=2, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-LATE_JOINER = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-
-
-@pytest.fixture
-def remote(inproc_router: dict[str, Any], context: Context) -> Iterator[Context]:
-    """A second initialised Context in this process (its own Zenoh session): remote."""
-    ctx = Context()
-    ctx.init(["test"], domain_id=inproc_router["domain_id"], install_signal_handlers=False)
-    try:
-        yield ctx
-    finally:
-        ctx.try_shutdown()
+QoSProfile = rt.QoSProfile
+LATCHED = QoSProfile(depth=2, durability=rt.DurabilityPolicy.TRANSIENT_LOCAL)
+LATE_JOINER = QoSProfile(depth=10, durability=rt.DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 @pytest.fixture
@@ -57,14 +38,14 @@ def serialize_calls(monkeypatch: pytest.MonkeyPatch) -> list[str]:
     return calls
 
 
-def _node(ctx: Context, name: str) -> tuple[Node, SingleThreadedExecutor]:
-    node = Node(name, context=ctx, start_parameter_services=False)
-    executor = SingleThreadedExecutor(context=ctx)
+def _node(ctx: rt.Context, name: str) -> tuple[rt.Node, rt.SingleThreadedExecutor]:
+    node = rt.Node(name, context=ctx, start_parameter_services=False)
+    executor = rt.SingleThreadedExecutor(context=ctx)
     executor.add_node(node)
     return node, executor
 
 
-def _spin_all(executors: list[SingleThreadedExecutor], predicate: Any,
+def _spin_all(executors: list[rt.SingleThreadedExecutor], predicate: Any,
               timeout: float = 5.0) -> bool:
     deadline = time.monotonic() + timeout
     while not predicate():
@@ -84,7 +65,7 @@ def _joint_state(k: int) -> Any:
     return msg
 
 
-def _wait_remote_seen(executors: list[SingleThreadedExecutor], pub: Any, n: int) -> None:
+def _wait_remote_seen(executors: list[rt.SingleThreadedExecutor], pub: Any, n: int) -> None:
     """Until ``pub``'s context sees ``n`` subscription tokens of its topic (its own too)."""
     assert _spin_all(executors, lambda: pub.get_subscription_count() >= n, 5.0)
 
@@ -200,7 +181,7 @@ def test_order_per_publisher_is_kept_on_both_paths(context, remote) -> None:
     node.create_subscription(JointState, "js", keep(local), deep)
     rnode.create_subscription(JointState, "js", keep(heard), deep)
     pubs = {"a": node.create_publisher(JointState, "js", deep),
-            "b": Node("other", context=context, start_parameter_services=False)
+            "b": rt.Node("other", context=context, start_parameter_services=False)
             .create_publisher(JointState, "js", deep)}
     _wait_remote_seen([executor, rexec], pubs["a"], 2)
     time.sleep(0.2)
@@ -220,7 +201,7 @@ def test_publishing_from_another_thread_keeps_order_and_loses_nothing(context) -
     node, executor = _node(context, "threaded")
     got: list[int] = []
     node.create_subscription(JointState, "js", lambda m: got.append(m.header.stamp.sec),
-                             QoSProfile(depth=10, history=HistoryPolicy.KEEP_ALL))
+                             QoSProfile(depth=10, history=rt.HistoryPolicy.KEEP_ALL))
     pub = node.create_publisher(JointState, "js", 10)
     worker = threading.Thread(target=lambda: [pub.publish(_joint_state(k))
                                               for k in range(500)])
@@ -309,7 +290,7 @@ def test_a_best_effort_subscription_is_served_as_well(context) -> None:
     node, executor = _node(context, "effort")
     got: list[str] = []
     node.create_subscription(String, "chatter", lambda m: got.append(m.data),
-                             QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT))
+                             QoSProfile(depth=5, reliability=rt.ReliabilityPolicy.BEST_EFFORT))
     pub = node.create_publisher(String, "chatter", 10)
     for text in ("x", "y"):
         pub.publish(String(data=text))

@@ -12,7 +12,7 @@ the codecs of :mod:`.cdr`.
 
 from __future__ import annotations
 
-import threading
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -21,26 +21,16 @@ from .messages import Message
 
 __all__ = ["copier", "copy_message"]
 
-_lock = threading.RLock()
-_copiers: dict[type[Message], Callable[[Any], Any]] = {}
-
-
+@functools.cache
 def copier(cls: type[Message]) -> Callable[[Any], Any]:
-    """The copy function of message class ``cls`` (generated on first use)."""
-    fn = _copiers.get(cls)
-    if fn is None:
-        with _lock:
-            fn = _copiers.get(cls)
-            if fn is None:
-                fn = _generate(cls)
-                _copiers[cls] = fn
-    return fn
+    """The copy function of message class ``cls`` (generated on first use; two threads
+    asking at once may both generate it, the same function)."""
+    return _generate(cls)
 
 
 def copy_message(msg: Message) -> Message:
     """A deep copy of ``msg``: equal to it, sharing no mutable part with it."""
-    fn = _copiers.get(type(msg)) or copier(type(msg))
-    result: Message = fn(msg)
+    result: Message = copier(type(msg))(msg)
     return result
 
 
