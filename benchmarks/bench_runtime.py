@@ -31,6 +31,9 @@ executor (:mod:`node_runtime.embedded.intra_process`).
    JointState, a "controller" node answers each with a Float64MultiArray computed from it,
    and the sim publishes its next state only on that answer, ``--lockstep-samples`` times;
    samples/s in two processes and in one process.
+5. realtime (only when asked for in ``--sections``): ping-pong round trips at ``--rate``
+   for ``--realtime-seconds`` (default 60 s), two processes and one: the real-time
+   mode's state -> command latency target, p99 <= 2 ms.
 
 The machine is shared: compare the ratios of one run.
 """
@@ -493,7 +496,8 @@ def codec_cost(n: int = 5000) -> dict[str, float]:
     return {"build_and_serialize_us": ser, "deserialize_us": de, "cdr_bytes": len(data)}
 
 
-SECTIONS = ("latency", "intra", "throughput", "lockstep")
+SECTIONS = ("latency", "intra", "throughput", "lockstep", "realtime")
+DEFAULT_SECTIONS = SECTIONS[:4]
 
 
 def _print_latency_table(results: dict[str, dict[str, float]]) -> None:
@@ -509,8 +513,11 @@ def main() -> int:
     parser.add_argument("--rate", type=float, default=100.0, help="send rate, Hz")
     parser.add_argument("--rounds", type=int, default=4,
                         help="interleaved rounds (raw, ours, raw, ours, ...)")
-    parser.add_argument("--sections", default=",".join(SECTIONS),
-                        help=f"comma-separated, of {', '.join(SECTIONS)} (default: all)")
+    parser.add_argument("--sections", default=",".join(DEFAULT_SECTIONS),
+                        help=f"comma-separated, of {', '.join(SECTIONS)} (default: "
+                             f"{','.join(DEFAULT_SECTIONS)})")
+    parser.add_argument("--realtime-seconds", type=float, default=60.0,
+                        help="duration of each realtime run, s")
     parser.add_argument("--throughput-count", type=int, default=5000,
                         help="messages per throughput run")
     parser.add_argument("--lockstep-samples", type=int, default=1000,
@@ -559,6 +566,7 @@ def main() -> int:
                                      for layer in layers}
     throughput: dict[str, list[float]] = {"ours": [], "intra": []}
     lockstep: dict[str, list[float]] = {"two processes": [], "one process": []}
+    realtime: dict[str, list[int]] = {}
     load = os.getloadavg()
     try:
         # Interleaved rounds: every variant sees the same (shared, noisy) machine.
@@ -577,6 +585,10 @@ def main() -> int:
         for _ in range(3 if "lockstep" in sections else 0):
             lockstep["two processes"].append(run_lockstep(args.lockstep_samples, env))
             lockstep["one process"].append(run_lockstep(args.lockstep_samples, None))
+        if "realtime" in sections:
+            n = round(args.realtime_seconds * args.rate)
+            realtime["ours pingpong"] = run_ours("pingpong", n, args.rate, env)[warmup:]
+            realtime["intra pingpong"] = run_intra("pingpong", n, args.rate)[warmup:]
     finally:
         rt.shutdown()
         router.close()
@@ -631,6 +643,14 @@ def main() -> int:
         print("a 10 ms sample at these rates leaves, for everything else of the graph: "
               f"{10000 - 1e6 / two:.0f} us (two processes), {10000 - 1e6 / one:.0f} us "
               "(one process)" if two and one else "")
+    if "realtime" in sections:
+        print(f"\n== real time: ping-pong round trips at {args.rate:g} Hz for "
+              f"{args.realtime_seconds:g} s each, two processes (ours) and one (intra)")
+        _print_latency_table({k: _report(v, 0) for k, v in realtime.items()})
+        for name, data in realtime.items():
+            late = sum(1 for v in data if v > 2_000_000)
+            print(f"{name}: {late} of {len(data)} round trips over 2 ms (target p99 <= 2 ms: "
+                  f"{'met' if _report(data, 0)['p99_ms'] <= 2.0 else 'NOT met'})")
     return 0
 
 
