@@ -10,6 +10,8 @@ Module map, by concern (entities one module each, as in rclpy):
   cache, signals);
 * entities: :mod:`.node`, :mod:`.endpoint` (what endpoints share), :mod:`.publisher`,
   :mod:`.subscription`, :mod:`.service`, :mod:`.client`, :mod:`.timer`;
+* intra-process delivery: :mod:`.intra_process` (a context's publishers and subscriptions
+  by key expression), :mod:`.message_copy` (deep copies per type);
 * running them: :mod:`.executor`, :mod:`.task` (futures);
 * parameters: :mod:`.parameters` (values, descriptor checks, files),
   :mod:`.parameter_service`;
