@@ -33,6 +33,7 @@ setup(
         "console_scripts": [
             "heli-experiments = experiments.cli:main",
             "scenario_node = experiments.scenario_node:main",
+            "heli_loop = experiments.heli_loop:main",
         ],
     },
 )
