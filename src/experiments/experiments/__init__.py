@@ -10,6 +10,8 @@ Modules, from input to output:
 - :mod:`~experiments.scenario_node` (:mod:`~experiments.scenario_pacing`,
   :mod:`~experiments.scenario_node_parameters`): the scenario node of the graph;
 - :mod:`~experiments.runner`: deterministic closed-loop runs of the cores, in process;
+- :mod:`~experiments.graph_parameters`: every node's parameters for a run through the
+  graph, and :mod:`~experiments.heli_loop`, the whole loop in one process (``heli_loop``);
 - :mod:`~experiments.bag` (:mod:`~experiments.bag_writer`, :mod:`~experiments.bag_raw`,
   :mod:`~experiments.bag_decode`, :mod:`~experiments.bag_reader`,
   :mod:`~experiments.bag_common`, :mod:`~experiments.cdr`): rosbag2/MCAP writing and

@@ -16,7 +16,8 @@ Its own arguments choose the run: ``--scenario`` (a shipped name or a file),
 node's parameters, so that a lockstep run equals the in-process run of that controller;
 they go to the nodes as a parameter file with one section per node, placed before the
 command line's ``--ros-args``, so ``-p NODE:NAME:=VALUE`` and ``--params-file`` given there
-override them (later ones win, as in rcl).
+override them (later ones win, as in rcl). ``--print-parameters`` prints that file and
+exits, for running the same loop with a process per node.
 
 The process ends when the scenario node does: when the scenario is over it leaves the
 executor's ``spin`` with ``SystemExit(0)`` (after a short linger), a refused parameter
@@ -63,7 +64,9 @@ derived from them so that a lockstep run equals the in-process run, and -p NODE:
 after --ros-args overrides any of them:
   --scenario SCENARIO   shipped scenario name or scenario file (default {_DEFAULT_SCENARIO})
   --controller NAME     which of the scenario's controllers runs (default: its first)
-  --mode MODE           {' or '.join(MODES)} (default lockstep)"""
+  --mode MODE           {' or '.join(MODES)} (default lockstep)
+  --print-parameters    print the nodes' parameter file for this run and exit (for a
+                        process per node: each with --ros-args --params-file FILE)"""
 
 
 def own_arguments(argv: Sequence[str]) -> list[str]:
@@ -92,6 +95,7 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--scenario", default=_DEFAULT_SCENARIO)
     parser.add_argument("--controller", default="")
     parser.add_argument("--mode", choices=MODES, default="lockstep")
+    parser.add_argument("--print-parameters", action="store_true")
     return parser
 
 
@@ -108,12 +112,15 @@ def main(args: Sequence[str] | None = None) -> int:
         flag = "--controller" if err.field == "controller" else "--scenario"
         print(f"{PROG}: cannot start: {flag}: {err}", file=sys.stderr)
         return 1
+    text = parameter_file_text(nodes, f"{PROG} --scenario {opts.scenario} --controller "
+                               f"{nodes['scenario_node']['controller']} --mode {opts.mode}")
+    if opts.print_parameters:
+        print(text, end="")
+        return 0
     (controller,) = (CONTROLLER_NODES[name] for name in nodes if name in CONTROLLER_NODES)
     with tempfile.TemporaryDirectory(prefix=f"{PROG}-") as tmp:
         path = Path(tmp) / "loop.yaml"
-        path.write_text(parameter_file_text(
-            nodes, f"{PROG} --scenario {opts.scenario} --controller "
-            f"{nodes['scenario_node']['controller']} --mode {opts.mode}"), encoding="utf-8")
+        path.write_text(text, encoding="utf-8")
         node_argv = [argv[0] if argv else PROG, "--ros-args", "--params-file", str(path), "--",
                      *argv[1:]]
         return rt.run_nodes([HeliSimNode, controller, ScenarioNode], node_argv, name=PROG)

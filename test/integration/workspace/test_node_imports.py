@@ -3,7 +3,8 @@
 embedded runtime's own options (docs/runtime.md, "Differences from rclpy").
 
 The node modules are found by name, so every node added later is checked too:
-``src/*/*/node.py``, ``src/*/*/*_node.py`` and every module of ``heli_nodes``.
+``src/*/*/node.py``, ``src/*/*/*_node.py``, every module of ``heli_nodes``, and the
+composition executables (``src/*/*/heli_loop.py``: several nodes in one process).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import pytest
 REPO_ROOT = Path(__file__).resolve().parents[3]
 SRC = REPO_ROOT / "src"
 NODE_MODULES = sorted({*SRC.glob("*/*/node.py"), *SRC.glob("*/*/*_node.py"),
-                       *SRC.glob("heli_nodes/heli_nodes/*.py")})
+                       *SRC.glob("heli_nodes/heli_nodes/*.py"), *SRC.glob("*/*/heli_loop.py")})
 #: The seam's public modules.
 SEAM = {"node_runtime", "node_runtime.msg", "node_runtime.srv"}
 #: Middleware a node must not import itself.
@@ -72,7 +73,8 @@ def test_the_node_modules_are_found():
     names = {p.relative_to(SRC).as_posix() for p in NODE_MODULES}
     assert {"epsac_controller/epsac_controller/node.py",
             "lqr_controller/lqr_controller/node.py",
-            "heli_nodes/heli_nodes/controller_node.py"} <= names
+            "heli_nodes/heli_nodes/controller_node.py",
+            "experiments/experiments/heli_loop.py"} <= names
 
 
 @pytest.mark.parametrize("path", NODE_MODULES, ids=lambda p: p.relative_to(SRC).as_posix())

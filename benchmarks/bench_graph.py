@@ -1,0 +1,441 @@
+"""The whole loop as a graph: lockstep speed, real-time latency and the highest rate.
+
+    .venv/bin/python benchmarks/bench_graph.py [--duration 60] [--rate-duration 10]
+
+Every run is real processes on loopback through a ``zenoh_router`` process on a free port
+(a private ROS domain), each node's parameters derived from the run's scenario
+(:func:`experiments.graph_parameters.loop_parameters`), as the graph tests do. This
+process is a node too: it only listens to ``diagnostics``.
+
+1. **Lockstep real-time factor** of every controller of both experiments, with one process
+   per node (``ros2z run`` of ``heli_sim_node``, the controller node and ``scenario_node``;
+   target >= 10x) and with the three nodes in one process (``heli_loop``; target >= 50x):
+   sim time over the wall time from the simulator's ``sample 0 published`` to the
+   scenario's ``run ... over`` (the log lines' stamps; process start-up is printed apart).
+2. **Real time at 100 Hz** over ``--duration`` s of a scenario of setpoint steps every 5 s
+   (solidary EPSAC with clipping, one process per node): the simulator's state->command
+   latency (its diagnostics: p50 and p99 over each window of 1024 samples, the median of
+   the windows' p50 and the worst window's p99 printed; target p99 <= 2 ms), its late
+   samples (target 0, at most 1 %), and the CPU of each node process (utime + stime from
+   ``/proc/<pid>/stat`` over the run, as a share of one core).
+3. **The highest rate**: the same run, ``--rate-duration`` s each, at Ts = 10, 5, 2 and
+   1 ms (the scenario file's ``Ts``, so the simulator's and the controller's ``Ts`` too);
+   a rate holds when at most 1 % of its samples are late.
+
+The machine is shared: absolute figures move with its load (printed); compare within one
+run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+PY = sys.executable
+#: Every controller of both experiments.
+EXPERIMENT_RUNS = [("exp1_lqr_vs_clipping", "lqr"), ("exp1_lqr_vs_clipping", "solidary-clipping"),
+                   ("exp2_constrained", "solidary-clipping"),
+                   ("exp2_constrained", "selfish-constrained"),
+                   ("exp2_constrained", "solidary-constrained")]
+CONTROLLER_EXECUTABLES = {"epsac": ("epsac_controller", "epsac_node"),
+                          "lqr": ("lqr_controller", "lqr_node")}
+TARGET_PER_NODE = 10.0  # x real time, lockstep, a process per node
+TARGET_COMPOSED = 50.0  # x real time, lockstep, one process
+TARGET_P99_MS = 2.0
+LATE_LIMIT = 0.01  # share of late samples for real time to hold
+RATES_TS = (0.01, 0.005, 0.002, 0.001)
+_LOG = re.compile(r"^\[(?:INFO|WARN|ERROR)\] \[(\d+\.\d+)\] \[([^\]]+)\]: (.*)$")
+_CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+def _met(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Process:
+    """A child process writing its output to a file in the run's directory."""
+
+    def __init__(self, args: list[str], env: dict[str, str], log: Path) -> None:
+        self.log = log
+        self._file = log.open("w")
+        self.popen = subprocess.Popen(args, env=env, stdout=self._file,
+                                      stderr=subprocess.STDOUT)
+
+    def text(self) -> str:
+        return self.log.read_text(errors="replace")
+
+    def stamp_of(self, pattern: str) -> float | None:
+        """The log stamp (wall s) of the first line of this process matching
+        ``pattern``."""
+        regex = re.compile(pattern)
+        for line in self.text().splitlines():
+            m = _LOG.match(line)
+            if m and regex.search(m.group(3)):
+                return float(m.group(1))
+        return None
+
+    def wait_for(self, pattern: str, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while self.stamp_of(pattern) is None:
+            if time.monotonic() > deadline or self.popen.poll() is not None:
+                raise RuntimeError(f"{pattern!r} not seen in {self.log.name}:\n"
+                                   + self.text()[-2000:])
+            time.sleep(0.05)
+
+    def cpu_s(self) -> float | None:
+        """utime + stime so far, s (None once it has gone)."""
+        try:
+            fields = Path(f"/proc/{self.popen.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            return None
+        return (int(fields[11]) + int(fields[12])) / _CLK_TCK
+
+    def stop(self) -> None:
+        if self.popen.poll() is None:
+            self.popen.send_signal(signal.SIGINT)
+            try:
+                self.popen.wait(5)
+            except subprocess.TimeoutExpired:
+                self.popen.kill()
+                self.popen.wait(5)
+        self._file.close()
+
+
+class Graph:
+    """A router process, the environment pointing at it, and this process's node
+    listening to the simulator's diagnostics."""
+
+    def __init__(self, directory: Path) -> None:
+        self.dir = directory
+        port = _free_port()
+        from node_runtime.embedded.session import write_session_config_file
+
+        config = write_session_config_file(directory / "session.json5",
+                                           [f"tcp/127.0.0.1:{port}"],
+                                           listen=["tcp/127.0.0.1:0"])
+        self.env = dict(os.environ)
+        self.env.update({"ZENOH_SESSION_CONFIG_URI": str(config), "NODE_RUNTIME": "embedded",
+                         "ROS_DOMAIN_ID": str(150 + os.getpid() % 50),
+                         "ZENOH_ROUTER_CHECK_ATTEMPTS": "-1", "PYTHONUNBUFFERED": "1"})
+        self.env.pop("ZENOH_ROUTER_CONFIG_URI", None)
+        os.environ.update({k: self.env[k] for k in ("ZENOH_SESSION_CONFIG_URI", "NODE_RUNTIME",
+                                                     "ROS_DOMAIN_ID",
+                                                     "ZENOH_ROUTER_CHECK_ATTEMPTS")})
+        self.router = Process([PY, "-m", "node_runtime.router", "--listen",
+                               f"tcp/127.0.0.1:{port}"], self.env, directory / "router.log")
+        deadline = time.monotonic() + 20
+        while "zenoh_router: ready" not in self.router.text():
+            if time.monotonic() > deadline:
+                raise RuntimeError("the router did not start:\n" + self.router.text())
+            time.sleep(0.05)
+        self._statuses: list[dict[str, str]] = []
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        import node_runtime as rt
+        from node_runtime.msg import DiagnosticArray
+
+        rt.init(args=["bench_graph"])
+        self._rt = rt
+        self.node = rt.Node("bench_graph", start_parameter_services=False)
+        deep = rt.QoSProfile(depth=10_000, reliability=rt.ReliabilityPolicy.RELIABLE,
+                             durability=rt.DurabilityPolicy.VOLATILE)
+        self.node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics,
+                                      deep)
+        self.executor = rt.SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+        self._count = 0
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        for status in msg.status:
+            if status.name == "heli_sim":
+                with self._lock:
+                    self._statuses.append({kv.key: kv.value for kv in status.values})
+
+    def sim_statuses(self) -> list[dict[str, str]]:
+        with self._lock:
+            return list(self._statuses)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._statuses.clear()
+
+    def start(self, name: str, *args: str) -> Process:
+        self._count += 1
+        return Process([PY, "-m", "node_runtime.cli", "run", *args], self.env,
+                       self.dir / f"{self._count:02d}-{name}.log")
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rt.try_shutdown()
+        self.router.stop()
+
+
+def _parameters(graph: Graph, scenario: str, controller: str, mode: str) -> tuple[Path, str]:
+    from experiments.graph_parameters import loop_parameters, parameter_file_text
+
+    nodes = loop_parameters(scenario, controller, mode)
+    path = graph.dir / f"{Path(scenario).stem}-{controller or 'first'}-{mode}.yaml"
+    path.write_text(parameter_file_text(nodes), encoding="utf-8")
+    (node,) = (n for n in nodes if n in CONTROLLER_EXECUTABLES)
+    return path, node
+
+
+def _wait_exit(proc: Process, timeout: float) -> int:
+    try:
+        return proc.popen.wait(timeout)
+    except subprocess.TimeoutExpired:
+        raise RuntimeError(f"{proc.log.name} still running after {timeout} s:\n"
+                           + proc.text()[-2000:]) from None
+
+
+def _duration(scenario: str) -> float:
+    from experiments.scenario_file import resolve_scenario
+
+    return resolve_scenario(scenario).duration
+
+
+# -- 1. lockstep -------------------------------------------------------------------------
+def lockstep_run(graph: Graph, scenario: str, controller: str, composed: bool) -> dict[str, Any]:
+    """One lockstep run; its real-time factor without and with process start-up."""
+    started = time.monotonic()
+    if composed:
+        loop = graph.start("heli_loop", "experiments", "heli_loop", "--scenario", scenario,
+                           "--controller", controller)
+        sim = end = loop
+        procs = [loop]
+    else:
+        params, node = _parameters(graph, scenario, controller, "lockstep")
+        package, executable = CONTROLLER_EXECUTABLES[node]
+        file = ("--ros-args", "--params-file", str(params))
+        procs = [graph.start(node, package, executable, *file),
+                 graph.start("heli_sim", "heli_sim", "heli_sim_node", *file),
+                 graph.start("scenario", "experiments", "scenario_node", *file)]
+        sim, end = procs[1], procs[2]
+    try:
+        status = _wait_exit(end, 300)
+        total = time.monotonic() - started
+        first = sim.stamp_of(r"^sample 0 published")
+        last = end.stamp_of(r"^run \S+ over")
+        if status != 0 or first is None or last is None:
+            raise RuntimeError(f"{scenario}/{controller}: exit {status}:\n"
+                               + end.text()[-2000:])
+    finally:
+        for p in procs:
+            p.stop()
+    sim_s = _duration(scenario)
+    return {"run_s": last - first, "total_s": total, "rtf": sim_s / (last - first),
+            "rtf_total": sim_s / total}
+
+
+# -- 2. and 3. real time -------------------------------------------------------------------
+def steps_scenario(directory: Path, duration: float, Ts: float) -> Path:
+    """A scenario file: solidary EPSAC with clipping, a setpoint step every 5 s from 1 s
+    on (pitch 0.2 rad, yaw 0.3 rad, pitch back to 0, yaw back to 0, again)."""
+    cycle = [("pitch", 0.2), ("yaw", 0.3), ("pitch", 0.0), ("yaw", 0.0)]
+    events = [{"at": 1.0 + 5.0 * i, "kind": "setpoint", "axis": cycle[i % 4][0],
+               "value": cycle[i % 4][1]} for i in range(int((duration - 1.0) // 5.0) + 1)
+              if 1.0 + 5.0 * i < duration]
+    doc = {"name": f"steps_{duration:g}s_Ts{Ts * 1e3:g}ms", "duration": duration, "Ts": Ts,
+           "events": events,
+           "controllers": [{"name": "solidary-clipping", "type": "epsac",
+                            "params": {"strategy": "solidary", "constraints": "clipping"}}],
+           "windows": {"full": [0.0, duration]}}
+    path = directory / f"{doc['name']}.yaml"
+    path.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    return path
+
+
+def _cpu_sampler(procs: dict[str, Process], stop: threading.Event,
+                 out: dict[str, list[tuple[float, float]]]) -> None:
+    while not stop.is_set():
+        now = time.monotonic()
+        for name, proc in procs.items():
+            cpu = proc.cpu_s()
+            if cpu is not None:
+                out[name].append((now, cpu))
+        stop.wait(0.2)
+
+
+def realtime_run(graph: Graph, duration: float, Ts: float) -> dict[str, Any]:
+    """One real-time run: the simulator's figures and each node process's CPU share."""
+    scenario = steps_scenario(graph.dir, duration, Ts)
+    params, node = _parameters(graph, str(scenario), "", "realtime")
+    package, executable = CONTROLLER_EXECUTABLES[node]
+    file = ("--ros-args", "--params-file", str(params))
+    controller = graph.start(node, package, executable, *file)
+    procs = {node: controller}
+    stop = threading.Event()
+    cpu: dict[str, list[tuple[float, float]]] = {}
+    sampler = None
+    try:
+        controller.wait_for(r"controller in realtime mode", 60)
+        graph.clear()
+        procs["scenario_node"] = graph.start("scenario", "experiments", "scenario_node", *file)
+        procs["heli_sim"] = graph.start("heli_sim", "heli_sim", "heli_sim_node", *file)
+        procs["heli_sim"].wait_for(r"^sample 0 published", 60)
+        cpu = {name: [] for name in procs}
+        sampler = threading.Thread(target=_cpu_sampler, args=(procs, stop, cpu), daemon=True)
+        sampler.start()
+        status = _wait_exit(procs["scenario_node"], duration + 60)
+        if status != 0:
+            raise RuntimeError(f"real time Ts={Ts}: scenario exit {status}:\n"
+                               + procs["scenario_node"].text()[-2000:])
+        time.sleep(0.3)  # the simulator's next report
+    finally:
+        stop.set()
+        if sampler is not None:
+            sampler.join(2)
+        for p in procs.values():
+            p.stop()
+    statuses = [s for s in graph.sim_statuses() if s.get("mode") == "realtime"]
+    if not statuses:
+        raise RuntimeError("no diagnostics from heli_sim")
+    last = statuses[-1]
+    windows = _latency_windows(statuses)
+    steps, late = int(last["steps"]), int(last["late"])
+    share = {name: (points[-1][1] - points[0][1]) / (points[-1][0] - points[0][0])
+             for name, points in cpu.items() if len(points) >= 2}
+    return {"Ts": Ts, "steps": steps, "late": late, "late_share": late / max(1, steps),
+            "p50_ms": statistics.median(w[0] for w in windows) * 1e3,
+            "p99_ms": max(w[1] for w in windows) * 1e3,
+            "max_ms": float(last["latency_max_s"]) * 1e3,
+            "count": int(last["latency_count"]), "windows": len(windows), "cpu": share,
+            "watchdog": int(last["watchdog_activations"])}
+
+
+def _latency_windows(statuses: list[dict[str, str]]) -> list[tuple[float, float]]:
+    """(p50, p99) s of disjoint windows of the simulator's latency: a report each time
+    ``latency_count`` has grown by the window (1024 samples) since the last one taken,
+    and the last report."""
+    from heli_sim.sim_loop import LATENCY_WINDOW
+
+    taken: list[tuple[float, float]] = []
+    counted = 0
+    for s in statuses:
+        count = int(s.get("latency_count", "0"))
+        if count >= counted + LATENCY_WINDOW:
+            taken.append((float(s["latency_p50_s"]), float(s["latency_p99_s"])))
+            counted = count
+    last = statuses[-1]
+    if int(last.get("latency_count", "0")) > counted or not taken:
+        taken.append((float(last["latency_p50_s"]), float(last["latency_p99_s"])))
+    return taken
+
+
+# -- the report ------------------------------------------------------------------------
+def _load() -> str:
+    return " ".join(Path("/proc/loadavg").read_text().split()[:3])
+
+
+def _section(title: str, run: Callable[[], None]) -> None:
+    print(f"\n{title} (load average {_load()})", flush=True)
+    run()
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--duration", type=float, default=60.0,
+                        help="s of the 100 Hz real-time run (default 60)")
+    parser.add_argument("--rate-duration", type=float, default=10.0,
+                        help="s of each run of the rate sweep (default 10)")
+    args = parser.parse_args()
+    if args.duration < 5 or args.rate_duration < 2:
+        parser.error("--duration must be >= 5 s and --rate-duration >= 2 s")
+    os.environ["NODE_RUNTIME"] = "embedded"  # before node_runtime is imported
+    directory = Path(tempfile.mkdtemp(prefix="bench_graph_"))
+    graph = Graph(directory)
+    print(f"bench_graph: every node a process on loopback via a router process; cpus "
+          f"{os.cpu_count()}; logs in {directory}")
+    try:
+        def lockstep() -> None:
+            print(f"{'run':<42}{'per node':>10}{'(with start-up)':>17}{'one process':>13}"
+                  f"{'(with start-up)':>17}")
+            rows = []
+            for scenario, controller in EXPERIMENT_RUNS:
+                split = lockstep_run(graph, scenario, controller, composed=False)
+                together = lockstep_run(graph, scenario, controller, composed=True)
+                rows.append((split, together))
+                print(f"{scenario + '/' + controller:<42}{split['rtf']:>9.1f}x"
+                      f"{split['rtf_total']:>16.1f}x{together['rtf']:>12.1f}x"
+                      f"{together['rtf_total']:>16.1f}x", flush=True)
+            worst_split = min(r[0]["rtf"] for r in rows)
+            worst_together = min(r[1]["rtf"] for r in rows)
+            print(f"lockstep, a process per node: slowest {worst_split:.1f}x real time "
+                  f"(target >= {TARGET_PER_NODE:g}x): {_met(worst_split >= TARGET_PER_NODE)}")
+            print(f"lockstep, one process (heli_loop): slowest {worst_together:.1f}x real "
+                  f"time (target >= {TARGET_COMPOSED:g}x): "
+                  f"{_met(worst_together >= TARGET_COMPOSED)}")
+
+        def realtime() -> None:
+            r = realtime_run(graph, args.duration, 0.01)
+            print(f"{r['steps']} samples at 100 Hz, {r['count']} latencies in {r['windows']} "
+                  f"windows: state->command p50 {r['p50_ms']:.3f} ms, p99 {r['p99_ms']:.3f} ms "
+                  f"(worst window), max {r['max_ms']:.3f} ms; late {r['late']} "
+                  f"({r['late_share'] * 100:.2f} %); watchdog expiries {r['watchdog']}")
+            print("CPU per node process (share of one core over the run): "
+                  + ", ".join(f"{n} {v * 100:.1f} %" for n, v in r["cpu"].items()))
+            print(f"p99 latency <= {TARGET_P99_MS:g} ms: {_met(r['p99_ms'] <= TARGET_P99_MS)}; "
+                  f"late samples 0 (at most {LATE_LIMIT * 100:g} %): "
+                  f"{'met' if r['late'] == 0 else _met(r['late_share'] <= LATE_LIMIT)}"
+                  + (" (within the 1 %, not 0)" if 0 < r["late_share"] <= LATE_LIMIT else ""))
+
+        def rates() -> None:
+            print(f"{'Ts':>8}{'rate':>9}{'samples':>9}{'late':>7}{'late %':>8}{'p50 ms':>8}"
+                  f"{'p99 ms':>8}  CPU sim/controller/scenario   holds (<= 1 % late)")
+            held = []
+            for Ts in RATES_TS:
+                r = realtime_run(graph, args.rate_duration, Ts)
+                ok = r["late_share"] <= LATE_LIMIT
+                if ok:
+                    held.append(Ts)
+                cpu = "/".join(f"{r['cpu'].get(n, float('nan')) * 100:.0f}%" for n in
+                               ("heli_sim", "epsac", "scenario_node"))
+                print(f"{Ts * 1e3:>6g}ms{1 / Ts:>7.0f}Hz{r['steps']:>9}{r['late']:>7}"
+                      f"{r['late_share'] * 100:>8.2f}{r['p50_ms']:>8.3f}{r['p99_ms']:>8.3f}"
+                      f"  {cpu:<29}{'holds' if ok else 'does NOT hold'}", flush=True)
+            best = min(held) if held else None
+            print("highest rate that holds: " + (f"{1 / best:.0f} Hz (Ts = {best * 1e3:g} ms)"
+                                                  if best else "none"))
+
+        _section("1. lockstep real-time factor (sim time / wall time from sample 0 to the "
+                 "scenario's end)", lockstep)
+        _section(f"2. real time at 100 Hz for {args.duration:g} s (a process per node, "
+                 "solidary EPSAC with clipping)", realtime)
+        _section(f"3. highest rate of real time ({args.rate_duration:g} s each, a process "
+                 "per node)", rates)
+    finally:
+        graph.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
