@@ -37,7 +37,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -94,14 +93,6 @@ class Process:
                 return float(m.group(1))
         return None
 
-    def wait_for(self, pattern: str, timeout: float) -> None:
-        deadline = time.monotonic() + timeout
-        while self.stamp_of(pattern) is None:
-            if time.monotonic() > deadline or self.popen.poll() is not None:
-                raise RuntimeError(f"{pattern!r} not seen in {self.log.name}:\n"
-                                   + self.text()[-2000:])
-            time.sleep(0.05)
-
     def cpu_s(self) -> float | None:
         """utime + stime so far, s (None once it has gone)."""
         try:
@@ -149,8 +140,6 @@ class Graph:
                 raise RuntimeError("the router did not start:\n" + self.router.text())
             time.sleep(0.05)
         self._statuses: list[dict[str, str]] = []
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
         import node_runtime as rt
         from node_runtime.msg import DiagnosticArray
 
@@ -163,27 +152,46 @@ class Graph:
                                       deep)
         self.executor = rt.SingleThreadedExecutor()
         self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
         self._count = 0
 
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self.executor.spin_once(timeout_sec=0.05)
-
     def _on_diagnostics(self, msg: Any) -> None:
-        for status in msg.status:
-            if status.name == "heli_sim":
-                with self._lock:
-                    self._statuses.append({kv.key: kv.value for kv in status.values})
+        self._statuses += [{kv.key: kv.value for kv in status.values}
+                           for status in msg.status if status.name == "heli_sim"]
 
     def sim_statuses(self) -> list[dict[str, str]]:
-        with self._lock:
-            return list(self._statuses)
+        """The simulator's statuses received since the last :meth:`clear`."""
+        return list(self._statuses)
 
     def clear(self) -> None:
-        with self._lock:
-            self._statuses.clear()
+        self._statuses.clear()
+
+    def spin_until(self, done: Callable[[], bool], timeout: float, what: str,
+                   proc: Process, every: Callable[[], None] | None = None) -> None:
+        """Spin this process's node (the diagnostics come in) until ``done()``, calling
+        ``every()`` between; RuntimeError with ``proc``'s output after ``timeout`` s."""
+        deadline = time.monotonic() + timeout
+        while not done():
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"{what}: not within {timeout} s; {proc.log.name}:\n"
+                                   + proc.text()[-2000:])
+            self.executor.spin_once(timeout_sec=0.05)
+            if every is not None:
+                every()
+
+    def wait_log(self, proc: Process, pattern: str, timeout: float) -> None:
+        """Until ``proc`` has logged a line matching ``pattern``."""
+        self.spin_until(lambda: proc.stamp_of(pattern) is not None
+                        or proc.popen.poll() is not None, timeout, pattern, proc)
+        if proc.stamp_of(pattern) is None:
+            raise RuntimeError(f"{proc.log.name} ended before {pattern!r}:\n"
+                               + proc.text()[-2000:])
+
+    def wait_exit(self, proc: Process, timeout: float,
+                  every: Callable[[], None] | None = None) -> int:
+        """``proc``'s exit status."""
+        self.spin_until(lambda: proc.popen.poll() is not None, timeout,
+                        f"{proc.log.name} to exit", proc, every)
+        return proc.popen.returncode
 
     def start(self, name: str, *args: str) -> Process:
         self._count += 1
@@ -191,8 +199,6 @@ class Graph:
                        self.dir / f"{self._count:02d}-{name}.log")
 
     def close(self) -> None:
-        self._stop.set()
-        self._thread.join(5)
         self.executor.shutdown()
         self.node.destroy_node()
         self._rt.try_shutdown()
@@ -207,14 +213,6 @@ def _parameters(graph: Graph, scenario: str, controller: str, mode: str) -> tupl
     path.write_text(parameter_file_text(nodes), encoding="utf-8")
     (node,) = (n for n in nodes if n in CONTROLLER_EXECUTABLES)
     return path, node
-
-
-def _wait_exit(proc: Process, timeout: float) -> int:
-    try:
-        return proc.popen.wait(timeout)
-    except subprocess.TimeoutExpired:
-        raise RuntimeError(f"{proc.log.name} still running after {timeout} s:\n"
-                           + proc.text()[-2000:]) from None
 
 
 def _duration(scenario: str) -> float:
@@ -241,7 +239,7 @@ def lockstep_run(graph: Graph, scenario: str, controller: str, composed: bool) -
                  graph.start("scenario", "experiments", "scenario_node", *file)]
         sim, end = procs[1], procs[2]
     try:
-        status = _wait_exit(end, 300)
+        status = graph.wait_exit(end, 300)
         total = time.monotonic() - started
         first = sim.stamp_of(r"^sample 0 published")
         last = end.stamp_of(r"^run \S+ over")
@@ -274,15 +272,28 @@ def steps_scenario(directory: Path, duration: float, Ts: float) -> Path:
     return path
 
 
-def _cpu_sampler(procs: dict[str, Process], stop: threading.Event,
-                 out: dict[str, list[tuple[float, float]]]) -> None:
-    while not stop.is_set():
+class CpuSampler:
+    """utime + stime of each process, read every 0.2 s of wall time while it runs."""
+
+    def __init__(self, procs: dict[str, Process]) -> None:
+        self.procs = procs
+        self.points: dict[str, list[tuple[float, float]]] = {name: [] for name in procs}
+        self._next = 0.0
+
+    def __call__(self) -> None:
         now = time.monotonic()
-        for name, proc in procs.items():
+        if now < self._next:
+            return
+        self._next = now + 0.2
+        for name, proc in self.procs.items():
             cpu = proc.cpu_s()
             if cpu is not None:
-                out[name].append((now, cpu))
-        stop.wait(0.2)
+                self.points[name].append((now, cpu))
+
+    def shares(self) -> dict[str, float]:
+        """CPU time over wall time of each process, between its first and last reading."""
+        return {name: (p[-1][1] - p[0][1]) / (p[-1][0] - p[0][0])
+                for name, p in self.points.items() if len(p) >= 2}
 
 
 def realtime_run(graph: Graph, duration: float, Ts: float) -> dict[str, Any]:
@@ -293,27 +304,21 @@ def realtime_run(graph: Graph, duration: float, Ts: float) -> dict[str, Any]:
     file = ("--ros-args", "--params-file", str(params))
     controller = graph.start(node, package, executable, *file)
     procs = {node: controller}
-    stop = threading.Event()
-    cpu: dict[str, list[tuple[float, float]]] = {}
-    sampler = None
+    sampler = CpuSampler(procs)
     try:
-        controller.wait_for(r"controller in realtime mode", 60)
+        graph.wait_log(controller, r"controller in realtime mode", 60)
         graph.clear()
         procs["scenario_node"] = graph.start("scenario", "experiments", "scenario_node", *file)
         procs["heli_sim"] = graph.start("heli_sim", "heli_sim", "heli_sim_node", *file)
-        procs["heli_sim"].wait_for(r"^sample 0 published", 60)
-        cpu = {name: [] for name in procs}
-        sampler = threading.Thread(target=_cpu_sampler, args=(procs, stop, cpu), daemon=True)
-        sampler.start()
-        status = _wait_exit(procs["scenario_node"], duration + 60)
+        graph.wait_log(procs["heli_sim"], r"^sample 0 published", 60)
+        sampler = CpuSampler(procs)
+        status = graph.wait_exit(procs["scenario_node"], duration + 60, sampler)
         if status != 0:
             raise RuntimeError(f"real time Ts={Ts}: scenario exit {status}:\n"
                                + procs["scenario_node"].text()[-2000:])
-        time.sleep(0.3)  # the simulator's next report
+        end = time.monotonic() + 0.3  # the simulator's next report
+        graph.spin_until(lambda: time.monotonic() > end, 5, "a last report", procs["heli_sim"])
     finally:
-        stop.set()
-        if sampler is not None:
-            sampler.join(2)
         for p in procs.values():
             p.stop()
     statuses = [s for s in graph.sim_statuses() if s.get("mode") == "realtime"]
@@ -322,13 +327,11 @@ def realtime_run(graph: Graph, duration: float, Ts: float) -> dict[str, Any]:
     last = statuses[-1]
     windows = _latency_windows(statuses)
     steps, late = int(last["steps"]), int(last["late"])
-    share = {name: (points[-1][1] - points[0][1]) / (points[-1][0] - points[0][0])
-             for name, points in cpu.items() if len(points) >= 2}
     return {"Ts": Ts, "steps": steps, "late": late, "late_share": late / max(1, steps),
             "p50_ms": statistics.median(w[0] for w in windows) * 1e3,
             "p99_ms": max(w[1] for w in windows) * 1e3,
             "max_ms": float(last["latency_max_s"]) * 1e3,
-            "count": int(last["latency_count"]), "windows": len(windows), "cpu": share,
+            "count": int(last["latency_count"]), "windows": len(windows), "cpu": sampler.shares(),
             "watchdog": int(last["watchdog_activations"])}
 
 

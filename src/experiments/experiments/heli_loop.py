@@ -36,14 +36,20 @@ from pathlib import Path
 
 import node_runtime as rt
 from epsac_controller.node import EpsacNode
-from experiments.graph_parameters import MODES, loop_parameters, parameter_file_text
+from experiments.graph_parameters import (
+    MODES,
+    SCENARIO_NODE_NAME,
+    loop_parameters,
+    parameter_file_text,
+)
 from experiments.scenario import ScenarioError
 from experiments.scenario_node import ScenarioNode
 from experiments.scenario_node_parameters import SCENARIO_NODE_PARAMETERS
 from heli_sim.node import HeliSimNode
 from lqr_controller.node import LqrNode
+from node_runtime.usage import node_arguments
 
-__all__ = ["CONTROLLER_NODES", "PROG", "main", "own_arguments"]
+__all__ = ["CONTROLLER_NODES", "PROG", "main"]
 
 PROG = "heli_loop"
 
@@ -59,7 +65,7 @@ The loop's nodes in one process: heli_sim_node, the scenario's controller (epsac
 lqr_node, by its type) and scenario_node, on one executor; exits when the scenario is
 over (0) or fails (1, with the scenario node's reason).
 
-{PROG}'s own arguments (before --ros-args) choose the run; every node's parameters are
+{PROG}'s own arguments (outside --ros-args) choose the run; every node's parameters are
 derived from them so that a lockstep run equals the in-process run, and -p NODE:NAME:=VALUE
 after --ros-args overrides any of them:
   --scenario SCENARIO   shipped scenario name or scenario file (default {_DEFAULT_SCENARIO})
@@ -67,21 +73,6 @@ after --ros-args overrides any of them:
   --mode MODE           {' or '.join(MODES)} (default lockstep)
   --print-parameters    print the nodes' parameter file for this run and exit (for a
                         process per node: each with --ros-args --params-file FILE)"""
-
-
-def own_arguments(argv: Sequence[str]) -> list[str]:
-    """The arguments of ``argv`` (program name excluded) outside every ``--ros-args ...
-    [--]`` section: the executable's own."""
-    own: list[str] = []
-    in_ros = False
-    for arg in list(argv)[1:]:
-        if arg == "--ros-args":
-            in_ros = True
-        elif in_ros and arg == "--":
-            in_ros = False
-        elif not in_ros:
-            own.append(arg)
-    return own
 
 
 class _Parser(argparse.ArgumentParser):
@@ -102,7 +93,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(args: Sequence[str] | None = None) -> int:
     """The ``heli_loop`` executable: the exit status (0: the scenario is over)."""
     argv = list(sys.argv if args is None else args)
-    opts = _parser().parse_args(own_arguments(argv))
+    opts = _parser().parse_args(node_arguments(argv))  # outside --ros-args ... --
     if opts.help:
         return rt.run_nodes([HeliSimNode, EpsacNode, LqrNode, ScenarioNode], [PROG, "--help"],
                             name=PROG, description=_OWN_OPTIONS)
@@ -113,7 +104,7 @@ def main(args: Sequence[str] | None = None) -> int:
         print(f"{PROG}: cannot start: {flag}: {err}", file=sys.stderr)
         return 1
     text = parameter_file_text(nodes, f"{PROG} --scenario {opts.scenario} --controller "
-                               f"{nodes['scenario_node']['controller']} --mode {opts.mode}")
+                               f"{nodes[SCENARIO_NODE_NAME]['controller']} --mode {opts.mode}")
     if opts.print_parameters:
         print(text, end="")
         return 0

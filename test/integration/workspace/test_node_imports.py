@@ -18,8 +18,9 @@ REPO_ROOT = Path(__file__).resolve().parents[3]
 SRC = REPO_ROOT / "src"
 NODE_MODULES = sorted({*SRC.glob("*/*/node.py"), *SRC.glob("*/*/*_node.py"),
                        *SRC.glob("heli_nodes/heli_nodes/*.py"), *SRC.glob("*/*/heli_loop.py")})
-#: The seam's public modules.
-SEAM = {"node_runtime", "node_runtime.msg", "node_runtime.srv"}
+#: The seam's public modules, and its command-line helpers (``node_runtime.usage``:
+#: which arguments are the program's own, ``--help``), which import no middleware.
+SEAM = {"node_runtime", "node_runtime.msg", "node_runtime.srv", "node_runtime.usage"}
 #: Middleware a node must not import itself.
 MIDDLEWARE = {"rclpy", "rcl_interfaces", "rosidl_runtime_py", "rosidl_parser",
               "builtin_interfaces", "std_msgs", "sensor_msgs", "diagnostic_msgs",

@@ -15,7 +15,7 @@ from experiments.graph_parameters import (
     loop_parameters,
     parameter_file_text,
 )
-from experiments.heli_loop import CONTROLLER_NODES, own_arguments
+from experiments.heli_loop import CONTROLLER_NODES
 from experiments.scenario_node import ScenarioNode
 from experiments.scenario_node_parameters import CONTROLLER_NODE_NAMES
 from heli_sim.node import HeliSimNode
@@ -35,12 +35,6 @@ def test_the_runtime_reads_the_parameter_file_as_the_derived_values(tmp_path):
     path = tmp_path / "loop.yaml"
     path.write_text(parameter_file_text(nodes), encoding="utf-8")
     assert dict(load_parameter_file(path)) == nodes
-
-
-def test_own_arguments_are_those_outside_the_ros_arguments():
-    argv = ["heli_loop", "--scenario", "smoke", "--ros-args", "-p", "heli_sim:Ts:=0.01",
-            "--", "--mode", "realtime", "--ros-args", "--log-level", "debug"]
-    assert own_arguments(argv) == ["--scenario", "smoke", "--mode", "realtime"]
 
 
 def test_help_lists_its_own_arguments_and_every_node_s_parameters(procs):
@@ -76,6 +70,8 @@ def test_print_parameters_gives_the_file_for_a_process_per_node(procs):
      r"controller of scenario 'smoke'"),
     (("--mode", "fast"), 2, r"^heli_loop: error: argument --mode: invalid choice: 'fast'"),
     (("--scenrio", "smoke"), 2, r"^heli_loop: error: unrecognized arguments: --scenrio smoke"),
+    (("--ros-args", "-p", "heli_sim:Ts:=0.01", "--", "--mode", "fast"), 2,
+     r"^heli_loop: error: argument --mode: invalid choice: 'fast'"),  # own after the --
 ])
 def test_a_run_it_cannot_make_is_refused_in_one_line(procs, args, status, line):
     proc = procs.run("experiments", "heli_loop", *args)
