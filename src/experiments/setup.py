@@ -35,6 +35,7 @@ setup(
             "scenario_node = experiments.scenario_node:main",
             "recorder_node = experiments.recorder_node:main",
             "bag_player = experiments.bag_player:main",
+            "heli_loop = experiments.heli_loop:main",
         ],
     },
 )
