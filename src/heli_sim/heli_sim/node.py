@@ -17,6 +17,7 @@ node uses only ``node_runtime`` (rclpy under ROS 2), so it runs unchanged on bot
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -93,6 +94,7 @@ class HeliSimNode(rt.Node):
         self._loop = SimLoop(self._plant, settings, time.monotonic())
         self._lockstep = settings.mode == LOCKSTEP
         self._reporter = StatusReporter(self.get_name())
+        self._drop_logged: dict[tuple[str, str], float] = {}
         self._publish_clock = bool(values["publish_clock"])
         self._activations = 0
         self._timeouts = 0
@@ -164,10 +166,16 @@ class HeliSimNode(rt.Node):
             self._dropped(topic, reason, sample.stamp_ns)
 
     def _dropped(self, topic: str, reason: str, detail: object) -> None:
+        """Log a drop, at most once a second per topic and reason (a logger's own
+        throttle is per call site, so one topic's drops would hide another's)."""
+        now = time.monotonic()
+        if now - self._drop_logged.get((topic, reason), -math.inf) < 1.0:
+            return
+        self._drop_logged[(topic, reason)] = now
         what = f"stamp {detail} ns" if isinstance(detail, int) or detail is None else detail
         self.get_logger().warning(
             f"{topic} dropped ({reason}: {what}) at sample {self._loop.k}; counted in "
-            "diagnostics", throttle_duration_sec=1.0)
+            "diagnostics")
 
     # -- timers ----------------------------------------------------------------------
 
