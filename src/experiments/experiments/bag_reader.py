@@ -37,6 +37,30 @@ def _hold(stamps: np.ndarray, msg_stamps: np.ndarray, values: np.ndarray,
     return values[np.clip(idx, 0, None)]
 
 
+def _end_ns(info: dict[str, Any]) -> int | None:
+    """The stamp of the scenario's last sample ``t_N`` when ``run.yaml`` says (``None``
+    otherwise): a graph's simulator may step past it while the graph stops."""
+    scenario = info.get("scenario") if isinstance(info, dict) else None
+    try:
+        duration, ts = float(scenario["duration"]), float(scenario["Ts"])  # type: ignore[index]
+    except (TypeError, KeyError, ValueError):
+        return None
+    return round(duration / ts) * round(ts * 1e9)
+
+
+def _first_per_stamp(stamps: np.ndarray, end_ns: int | None = None) -> np.ndarray:
+    """Indices that put ``stamps`` in order, keeping the first message of each stamp and
+    none stamped after ``end_ns``: a graph bag holds the simulator's resent
+    ``joint_states(k)`` and the controller's re-answers (``docs/graph.md``, lockstep),
+    which repeat the sample they stand for."""
+    order = np.argsort(stamps, kind="stable")
+    if end_ns is not None:
+        order = order[stamps[order] <= end_ns]
+    keep = np.ones(order.size, dtype=bool)
+    keep[1:] = np.diff(stamps[order]) != 0
+    return order[keep]
+
+
 def read_run_bag(path: str | Path, *, exact: bool = False) -> RunData:
     """Read the run recorded in the bag directory ``path`` (see the module docstring).
 
@@ -59,8 +83,18 @@ def read_run_bag(path: str | Path, *, exact: bool = False) -> RunData:
         if raw.msgtype != BAG_TOPIC_TYPES[topic]:
             raise BagError(f"{path}: topic {topic} has type {raw.msgtype},"
                            f" expected {BAG_TOPIC_TYPES[topic]}")
+    info: dict[str, Any] = {}
+    run_yaml = path / "run.yaml"
+    if run_yaml.is_file():
+        import yaml
+
+        try:
+            info = yaml.safe_load(run_yaml.read_text(encoding="utf-8")) or {}
+        except yaml.YAMLError as err:
+            raise BagError(f"{run_yaml}: not valid YAML: {err}") from None
+    end_ns = _end_ns(info)
     js = decode_joint_states(raws["/joint_states"], exact, "/joint_states")
-    order = np.argsort(js["stamp_ns"], kind="stable")
+    order = _first_per_stamp(js["stamp_ns"], end_ns)
     stamps = js["stamp_ns"][order]
     if stamps.size < 2:
         raise BagError(f"{path}: /joint_states has {stamps.size} messages; need at least 2")
@@ -76,28 +110,24 @@ def read_run_bag(path: str | Path, *, exact: bool = False) -> RunData:
     else:
         disturbance = np.zeros((stamps.size, 2))
     cmd_raw = raws["/motor_voltages"]
-    command = decode_arrays(cmd_raw, exact, "/motor_voltages")
-    cmd_stamps = cmd_raw.log_ns
+    cmd_once = _first_per_stamp(cmd_raw.log_ns, None if end_ns is None else end_ns - 1)
+    command = decode_arrays(cmd_raw, exact, "/motor_voltages")[cmd_once]
+    cmd_stamps = cmd_raw.log_ns[cmd_once]
     requested = np.full(command.shape, np.nan)
     solve = np.full(cmd_stamps.shape, np.nan)
     if "/diagnostics" in raws and len(raws["/diagnostics"]):
         diag_raw = raws["/diagnostics"]
         diag_values = decode_diagnostics(diag_raw, exact)
-        pos = np.searchsorted(diag_raw.log_ns, cmd_stamps)
-        ok = (pos < diag_raw.log_ns.size)
-        ok[ok] &= diag_raw.log_ns[pos[ok]] == cmd_stamps[ok]
+        # The controller's (a graph's simulator shares the topic and reports none).
+        own = np.isfinite(diag_values["requested_v_mp"])
+        diag_ns = diag_raw.log_ns[own]
+        diag_values = {k: v[own] for k, v in diag_values.items()}
+        pos = np.searchsorted(diag_ns, cmd_stamps)
+        ok = (pos < diag_ns.size)
+        ok[ok] &= diag_ns[pos[ok]] == cmd_stamps[ok]
         requested[ok, 0] = diag_values["requested_v_mp"][pos[ok]]
         requested[ok, 1] = diag_values["requested_v_my"][pos[ok]]
         solve[ok] = diag_values["solve_time_s"][pos[ok]]
-    info: dict[str, Any] = {}
-    run_yaml = path / "run.yaml"
-    if run_yaml.is_file():
-        import yaml
-
-        try:
-            info = yaml.safe_load(run_yaml.read_text(encoding="utf-8")) or {}
-        except yaml.YAMLError as err:
-            raise BagError(f"{run_yaml}: not valid YAML: {err}") from None
     return RunData(
         stamps_ns=stamps, position=js["position"][order], velocity=js["velocity"][order],
         setpoint=setpoint, disturbance=disturbance, command_stamps_ns=cmd_stamps,

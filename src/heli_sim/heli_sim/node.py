@@ -102,8 +102,9 @@ class HeliSimNode(rt.Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, control)
         self._command_sub = self.create_subscription(
             Float64MultiArray, MOTOR_VOLTAGES.name, self._on_command, control)
-        self._disturbance_sub = self.create_subscription(
-            Float64MultiArray, DISTURBANCE.name, self._on_disturbance, control)
+        self._disturbance_sub = self.create_subscription(  # lookahead samples in flight
+            Float64MultiArray, DISTURBANCE.name, self._on_disturbance,
+            qos_profile(DISTURBANCE.qos))
         self._steady = rt.Clock(clock_type=rt.ClockType.STEADY_TIME)
         self._timer = self.create_timer(config.Ts if not self._lockstep else POLL_PERIOD,
                                         self._on_timer, clock=self._steady)

@@ -1,0 +1,153 @@
+# shellcheck shell=bash
+# What the graph scripts share (sourced, not run): the ros2 / ros2z verbs, the router,
+# background nodes in their own process groups, readiness by discovery, and the trap
+# that leaves no process behind.
+#
+# Environment:
+#   HELI_PYTHON           interpreter with the workspace installed (default: .venv/bin/python)
+#   HELI_ROUTER_ENDPOINT  router endpoint (tcp/HOST:PORT); given, the scripts write their own
+#                         session config connecting there; default tcp/localhost:7447 and
+#                         ZENOH_SESSION_CONFIG_URI as set
+#   HELI_USE_ROS2         1: ros2 run / ros2 node list / ros2 param set; 0: ros2z; default:
+#                         1 when `ros2` is on PATH and rclpy imports
+#   HELI_WAIT_TIMEOUT     s to wait for a node to appear (default 60)
+
+graph_root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+PY=${HELI_PYTHON:-$graph_root/.venv/bin/python}
+WAIT_TIMEOUT=${HELI_WAIT_TIMEOUT:-60}
+if [ -z "${HELI_USE_ROS2:-}" ]; then
+  if command -v ros2 >/dev/null 2>&1 && python3 -c 'import rclpy' >/dev/null 2>&1; then
+    HELI_USE_ROS2=1
+  else
+    HELI_USE_ROS2=0
+  fi
+fi
+set -m  # every background job in its own process group: a signal reaches all of a node
+
+PIDS=()    # background processes, each its own group
+NAMES=()   # their names, for messages
+LOGS=()    # their log files
+ROUTER_PID=""
+
+say() { echo "$PROG: $*" >&2; }
+die() { say "error: $*"; exit 1; }
+
+# --- one function per verb: ros2 where ROS 2 is installed, ros2z otherwise -----------
+ros_run() {  # PACKAGE EXECUTABLE ARGS...
+  if [ "$HELI_USE_ROS2" = 1 ]; then ros2 run "$@"; else "$PY" -m node_runtime.cli run "$@"; fi
+}
+ros_node_list() {
+  if [ "$HELI_USE_ROS2" = 1 ]; then ros2 node list; else "$PY" -m node_runtime.cli --timeout 1 node list; fi
+}
+ros_param_set() {  # NODE NAME VALUE
+  if [ "$HELI_USE_ROS2" = 1 ]; then ros2 param set "$@"; else "$PY" -m node_runtime.cli param set "$@"; fi
+}
+ros_record() {  # BAG PARAMS_FILE: the recorder node (it writes run.yaml from the graph)
+  ros_run experiments recorder_node --ros-args --params-file "$2" -p "output:=$1"
+}
+
+# --- the router -------------------------------------------------------------------
+# ensure_router WORKDIR: connect to HELI_ROUTER_ENDPOINT (or tcp/localhost:7447); start
+# zenoh_router there if nothing answers.
+ensure_router() {
+  local endpoint=${HELI_ROUTER_ENDPOINT:-tcp/localhost:7447}
+  local hostport=${endpoint#tcp/}
+  local host=${hostport%:*} port=${hostport##*:}
+  if [ -n "${HELI_ROUTER_ENDPOINT:-}" ]; then
+    export ZENOH_SESSION_CONFIG_URI="$1/session.json5"
+    "$PY" -c 'import sys; from node_runtime.embedded.session import write_session_config_file as w; w(sys.argv[1], [sys.argv[2]], listen=["tcp/127.0.0.1:0"])' \
+      "$ZENOH_SESSION_CONFIG_URI" "$endpoint"
+  fi
+  if [ "$HELI_USE_ROS2" = 1 ] || (exec 3<>"/dev/tcp/$host/$port") 2>/dev/null; then
+    return 0
+  fi
+  say "no router answers on $endpoint: starting zenoh_router"
+  "$PY" -m node_runtime.router --listen "$endpoint" >"$1/zenoh_router.log" 2>&1 &
+  ROUTER_PID=$!
+  local deadline=$((SECONDS + WAIT_TIMEOUT))
+  until grep -q "zenoh_router: ready" "$1/zenoh_router.log" 2>/dev/null; do
+    kill -0 "$ROUTER_PID" 2>/dev/null || { tail -n 20 "$1/zenoh_router.log" >&2; die "zenoh_router exited"; }
+    [ "$SECONDS" -lt "$deadline" ] || die "zenoh_router not ready within ${WAIT_TIMEOUT} s"
+    sleep 0.1
+  done
+}
+
+# --- background nodes ----------------------------------------------------------------
+# start NAME LOG CMD...: CMD in the background, its own process group, output to LOG.
+start() {
+  local name=$1 log=$2
+  shift 2
+  "$@" </dev/null >"$log" 2>&1 &
+  PIDS+=("$!")
+  NAMES+=("$name")
+  LOGS+=("$log")
+}
+
+# fail_if_dead: exit 1 with the last log lines of a node that has exited.
+fail_if_dead() {
+  local i status
+  for i in "${!PIDS[@]}"; do
+    if ! kill -0 "${PIDS[$i]}" 2>/dev/null; then
+      status=0
+      wait "${PIDS[$i]}" || status=$?
+      say "${NAMES[$i]} exited (status $status); its last lines (${LOGS[$i]}):"
+      tail -n 15 "${LOGS[$i]}" >&2
+      unset "PIDS[$i]"
+      exit 1
+    fi
+  done
+}
+
+# wait_node NODE: until NODE (/name) is in the node list (discovery), failing early when a
+# started node exits; at most WAIT_TIMEOUT s.
+wait_node() {
+  local deadline=$((SECONDS + WAIT_TIMEOUT))
+  until ros_node_list 2>/dev/null | grep -qx "$1"; do
+    fail_if_dead
+    [ "$SECONDS" -lt "$deadline" ] || die "node $1 did not appear within ${WAIT_TIMEOUT} s"
+  done
+}
+
+# wait_line LOG REGEX NAME: until a line of LOG matches (a node's own readiness report).
+wait_line() {
+  local deadline=$((SECONDS + WAIT_TIMEOUT))
+  until grep -Eq "$2" "$1" 2>/dev/null; do
+    fail_if_dead
+    [ "$SECONDS" -lt "$deadline" ] || die "$3: '$2' not logged within ${WAIT_TIMEOUT} s"
+    sleep 0.1
+  done
+}
+
+# stop_all: SIGINT to every started process group, then wait (SIGKILL after 10 s).
+stop_all() {
+  local pid deadline
+  for pid in "${PIDS[@]}"; do kill -INT -- "-$pid" 2>/dev/null || true; done
+  deadline=$((SECONDS + 10))
+  for pid in "${PIDS[@]}"; do
+    while kill -0 "$pid" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do sleep 0.05; done
+    kill -KILL -- "-$pid" 2>/dev/null || true
+    wait "$pid" 2>/dev/null || true
+  done
+  PIDS=()
+  NAMES=()
+  LOGS=()
+}
+
+stop_router() {
+  if [ -n "$ROUTER_PID" ]; then
+    kill -TERM -- "-$ROUTER_PID" 2>/dev/null || true
+    wait "$ROUTER_PID" 2>/dev/null || true
+    ROUTER_PID=""
+  fi
+}
+
+on_exit() {
+  local status=$?
+  trap - EXIT INT TERM
+  stop_all
+  stop_router
+  exit "$status"
+}
+on_signal() { say "interrupted: stopping every node"; exit 130; }
+trap on_exit EXIT
+trap on_signal INT TERM

@@ -1,0 +1,163 @@
+"""The node graph's runs of a scenario: one ROS 2 parameter file per run, and the
+results directory's ``metrics.json`` once the runs are recorded (``scripts/``).
+
+A graph run runs one of a scenario's controllers (``docs/graph.md``). Its parameter file
+(``NODE: {ros__parameters: {...}}``, as ``--params-file`` reads it) gives each node of
+the run exactly what the in-process runner would build (:func:`experiments.runner.
+build_plant`, :func:`experiments.runner.build_controller`): the simulator the scenario's
+plant, the controller node its resolved configuration (``config.as_parameters()``), the
+scenario and recorder nodes the scenario and controller names; ``mode`` for the loop's
+nodes. The shell scripts call::
+
+    python -m experiments.graph_plan plan SCENARIO PARAMS_DIR [--controller NAME]...
+        [--mode lockstep|realtime]
+    python -m experiments.graph_plan metrics OUT [--table2 SCENARIO]
+
+``plan`` prints one line per run: ``RUN<TAB>CONTROLLER<TAB>NODE<TAB>PARAMS_FILE`` (``NODE``
+is the controller node's name, ``CONTROLLER`` the executable's package). A bad scenario
+or controller name prints one line ``graph_plan: error: ...`` and exits 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from experiments.analysis import analyse_bag, metrics_document
+from experiments.runner import build_controller, build_plant, plain, run_name
+from experiments.scenario import ControllerSpec, Scenario
+from experiments.scenario_file import is_name, resolve_scenario
+
+__all__ = ["CONTROLLER_PACKAGES", "run_parameters", "write_metrics", "write_plan"]
+
+#: The package and executable of each controller type's node, and its default node name.
+CONTROLLER_PACKAGES: dict[str, tuple[str, str, str]] = {
+    "epsac": ("epsac_controller", "epsac_node", "epsac"),
+    "lqr": ("lqr_controller", "lqr_node", "lqr"),
+}
+MODES = ("lockstep", "realtime")
+
+
+class PlanError(ValueError):
+    """A scenario, controller or mode a graph run cannot use (the message says why)."""
+
+
+def simulator_parameters(scenario: Scenario) -> dict[str, Any]:
+    """``heli_sim_node``'s parameters of the scenario's plant (the one
+    :func:`~experiments.runner.build_plant` builds)."""
+    if scenario.plant.overrides:
+        raise PlanError(f"{scenario.source}: plant.overrides has no heli_sim_node parameter"
+                        f" (the node takes parameter_set, Ts, v_min, v_max, initial_state)")
+    _, desc = build_plant(scenario)
+    config = desc["config"]
+    return {"parameter_set": scenario.plant.parameter_set, "Ts": float(scenario.Ts),
+            "initial_state": [float(x) for x in scenario.initial_state],
+            "v_min": [float(v) for v in config["v_min"]],
+            "v_max": [float(v) for v in config["v_max"]]}
+
+
+def run_parameters(scenario: Scenario, spec: ControllerSpec, scenario_arg: str,
+                   mode: str) -> dict[str, Any]:
+    """The parameter file of one graph run: ``{node: {"ros__parameters": {...}}}`` for
+    ``heli_sim``, the controller's node, ``scenario_node`` and ``recorder`` (the recorder node).
+
+    ``scenario_arg`` is what the scenario node and recorder are given (a shipped name or
+    an absolute file path).
+
+    Raises:
+        PlanError / ScenarioError: A mode, plant or controller value that cannot be used.
+    """
+    if mode not in MODES:
+        raise PlanError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
+    if spec.type not in CONTROLLER_PACKAGES:
+        raise PlanError(f"controller {spec.name!r}: type {spec.type!r} has no node")
+    controller, _ = build_controller(spec, scenario)
+    params = {k: plain(v) for k, v in controller.config.as_parameters().items()}
+    node = CONTROLLER_PACKAGES[spec.type][2]
+    return {
+        "heli_sim": {"ros__parameters": {**simulator_parameters(scenario), "mode": mode}},
+        node: {"ros__parameters": {**params, "mode": mode}},
+        "scenario_node": {"ros__parameters": {"scenario": scenario_arg,
+                                              "controller": spec.name, "mode": mode}},
+        "recorder": {"ros__parameters": {"scenario": scenario_arg,
+                                              "controller_name": spec.name}},
+    }
+
+
+def write_plan(scenario_text: str, params_dir: Path, *, controllers: Sequence[str] = (),
+               mode: str = "lockstep") -> list[tuple[str, str, str, Path]]:
+    """Write each run's parameter file into ``params_dir``: ``(run, package, node, file)``
+    per run, in the scenario's order (only the ``controllers`` named, if any).
+
+    Raises:
+        PlanError / ScenarioError: see :func:`run_parameters`; a name not among the
+            scenario's controllers.
+    """
+    scenario = resolve_scenario(scenario_text)
+    arg = scenario_text if is_name(scenario_text) else str(Path(scenario_text).resolve())
+    known = [c.name for c in scenario.controllers]
+    missing = [c for c in controllers if c not in known]
+    if missing:
+        raise PlanError(f"--controller: {missing[0]!r} is not a controller of"
+                        f" {scenario.name} (has: {', '.join(known)})")
+    params_dir.mkdir(parents=True, exist_ok=True)
+    plan = []
+    for spec in scenario.controllers:
+        if controllers and spec.name not in controllers:
+            continue
+        doc = run_parameters(scenario, spec, arg, mode)
+        run = run_name(scenario, spec)
+        path = params_dir / f"{run}.yaml"
+        path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+        package, _, node = CONTROLLER_PACKAGES[spec.type]
+        plan.append((run, package, node, path))
+    return plan
+
+
+def write_metrics(out: Path, *, table2_scenario: str | None = None) -> Path:
+    """``OUT/metrics.json`` of every bag under ``OUT/bags/`` (as ``heli-experiments
+    reproduce`` writes it), for ``heli-experiments report OUT``."""
+    bags = sorted(p for p in (out / "bags").iterdir() if (p / "metadata.yaml").exists())
+    if not bags:
+        raise PlanError(f"{out}/bags: no bag directory")
+    entries = [(bag.name, analyse_bag(bag, base=out)[1]) for bag in bags]
+    doc = metrics_document(entries, table2_scenario=table2_scenario)
+    path = out / "metrics.json"
+    path.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="graph_plan", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("plan")
+    p.add_argument("scenario")
+    p.add_argument("params_dir", type=Path)
+    p.add_argument("--controller", action="append", default=[])
+    p.add_argument("--mode", default="lockstep")
+    m = sub.add_parser("metrics")
+    m.add_argument("out", type=Path)
+    m.add_argument("--table2", default=None)
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "plan":
+            for run, package, node, path in write_plan(args.scenario, args.params_dir,
+                                                       controllers=args.controller,
+                                                       mode=args.mode):
+                print(f"{run}\t{package}\t{node}\t{path}")
+        else:
+            print(write_metrics(args.out, table2_scenario=args.table2))
+    except (ValueError, OSError) as err:
+        print(f"graph_plan: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
