@@ -1,0 +1,106 @@
+"""Fixtures of the shell scripts' tests: each script runs as a user starts it, in a session
+of its own, with its own router endpoint (a free port: the script starts the router) and
+ROS domain; every process of that session is killed when the test ends."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+_DOMAINS = iter(range(150 + os.getpid() % 50, 10_000))
+
+
+def session_pids(sid: int) -> list[int]:
+    """The processes of session ``sid`` still alive (from /proc, zombies excluded)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[3]) == sid and fields[0] != "Z":
+            pids.append(int(entry.name))
+    return pids
+
+
+@dataclass
+class Scripts:
+    """Run ``scripts/NAME`` with an environment of its own."""
+
+    root: Path
+    env: dict[str, str]
+    started: list[subprocess.Popen[Any]]
+
+    def start(self, name: str, *args: str) -> subprocess.Popen[str]:
+        proc = subprocess.Popen([str(self.root / "scripts" / name), *args], env=self.env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True)
+        self.started.append(proc)
+        return proc
+
+    def run(self, name: str, *args: str, timeout: float = 240.0) -> subprocess.CompletedProcess:
+        proc = self.start(name, *args)
+        out, err = proc.communicate(timeout=timeout)
+        return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def scripts(repo_root: Path, tmp_path: Path) -> Iterator[Scripts]:
+    """The scripts with a free router endpoint and domain of their own."""
+    env = dict(os.environ)
+    for key in ("ZENOH_SESSION_CONFIG_URI", "ZENOH_ROUTER_CONFIG_URI", "ZENOH_CONFIG_OVERRIDE"):
+        env.pop(key, None)
+    env.update({"HELI_ROUTER_ENDPOINT": f"tcp/127.0.0.1:{_free_port()}",
+                "ROS_DOMAIN_ID": str(next(_DOMAINS)), "NODE_RUNTIME": "embedded",
+                "HELI_USE_ROS2": "0", "HELI_PYTHON": sys.executable,
+                "PYTHONUNBUFFERED": "1", "ZENOH_ROUTER_CHECK_ATTEMPTS": "-1"})
+    hosted = Scripts(repo_root, env, [])
+    try:
+        yield hosted
+    finally:
+        for proc in hosted.started:
+            for pid in session_pids(proc.pid):
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+            if proc.poll() is None:
+                proc.wait(10)
+
+
+@pytest.fixture(scope="session")
+def live_pids() -> Any:
+    """``live_pids(sid)``: the processes of a session still alive."""
+    return session_pids
+
+
+@pytest.fixture(scope="session")
+def in_process_positions() -> Any:
+    """``positions(scenario, controller)``: the in-process run's joint_states positions."""
+    from experiments.runner import run_controller
+    from experiments.scenario_file import resolve_scenario
+
+    def positions(scenario: str, controller: str) -> np.ndarray:
+        sc = resolve_scenario(scenario)
+        return run_controller(sc, sc.controller(controller)).data.position
+
+    return positions
