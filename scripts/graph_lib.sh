@@ -30,6 +30,7 @@ LOGS=()    # their log files
 ROUTER_PID=""
 
 say() { echo "$PROG: $*" >&2; }
+free_port() { "$PY" -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
 die() { say "error: $*"; exit 1; }
 
 # --- one function per verb: ros2 where ROS 2 is installed, ros2z otherwise -----------
@@ -42,6 +43,15 @@ ros_node_list() {
 ros_param_set() {  # NODE NAME VALUE
   if [ "$HELI_USE_ROS2" = 1 ]; then ros2 param set "$@"; else "$PY" -m node_runtime.cli param set "$@"; fi
 }
+ros_clock_sec() {  # the whole seconds of the sim time on clock (one message)
+  local out
+  if [ "$HELI_USE_ROS2" = 1 ]; then
+    out=$(timeout 5 ros2 topic echo --once --qos-reliability best_effort /clock rosgraph_msgs/msg/Clock)
+  else
+    out=$(timeout 5 "$PY" -m node_runtime.cli topic echo --once --qos-reliability best_effort /clock rosgraph_msgs/msg/Clock)
+  fi
+  awk '$1 == "sec:" { print $2; exit }' <<<"$out"
+}
 ros_record() {  # BAG PARAMS_FILE: the recorder node (it writes run.yaml from the graph)
   ros_run experiments recorder_node --ros-args --params-file "$2" -p "output:=$1"
 }
@@ -50,6 +60,7 @@ ros_record() {  # BAG PARAMS_FILE: the recorder node (it writes run.yaml from th
 # ensure_router WORKDIR: connect to HELI_ROUTER_ENDPOINT (or tcp/localhost:7447); start
 # zenoh_router there if nothing answers.
 ensure_router() {
+  mkdir -p "$1"
   local endpoint=${HELI_ROUTER_ENDPOINT:-tcp/localhost:7447}
   local hostport=${endpoint#tcp/}
   local host=${hostport%:*} port=${hostport##*:}

@@ -43,7 +43,7 @@ out=$(cd "$out" && pwd)
 plan_args=(plan "$scenario" "$out/params" --mode "$mode")
 for c in "${controllers[@]+"${controllers[@]}"}"; do plan_args+=(--controller "$c"); done
 plan=$("$PY" -m experiments.graph_plan "${plan_args[@]}") || exit 1
-ensure_router "$out/logs"
+ensure_router "$out/logs/router.$$"
 
 # the -p NODE:NAME:=VALUE options of one node, as --ros-args arguments
 node_args() {

@@ -11,6 +11,7 @@ nodes. The shell scripts call::
 
     python -m experiments.graph_plan plan SCENARIO PARAMS_DIR [--controller NAME]...
         [--mode lockstep|realtime]
+    python -m experiments.graph_plan table-i SCENARIO FILE
     python -m experiments.graph_plan metrics OUT [--table2 SCENARIO]
 
 ``plan`` prints one line per run: ``RUN<TAB>CONTROLLER<TAB>NODE<TAB>PARAMS_FILE`` (``NODE``
@@ -33,8 +34,10 @@ from experiments.analysis import analyse_bag, metrics_document
 from experiments.runner import build_controller, build_plant, plain, run_name
 from experiments.scenario import ControllerSpec, Scenario
 from experiments.scenario_file import is_name, resolve_scenario
+from experiments.variants import table_i_variant
 
-__all__ = ["CONTROLLER_PACKAGES", "run_parameters", "write_metrics", "write_plan"]
+__all__ = ["CONTROLLER_PACKAGES", "run_parameters", "write_metrics", "write_plan",
+           "write_table_i"]
 
 #: The package and executable of each controller type's node, and its default node name.
 CONTROLLER_PACKAGES: dict[str, tuple[str, str, str]] = {
@@ -120,6 +123,15 @@ def write_plan(scenario_text: str, params_dir: Path, *, controllers: Sequence[st
     return plan
 
 
+def write_table_i(scenario_text: str, path: Path) -> Path:
+    """Write the scenario's Table I variant (:func:`experiments.variants.table_i_variant`)
+    as a scenario file at ``path``."""
+    variant = table_i_variant(resolve_scenario(scenario_text))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(plain(variant.as_dict()), sort_keys=False), encoding="utf-8")
+    return path
+
+
 def write_metrics(out: Path, *, table2_scenario: str | None = None) -> Path:
     """``OUT/metrics.json`` of every bag under ``OUT/bags/`` (as ``heli-experiments
     reproduce`` writes it), for ``heli-experiments report OUT``."""
@@ -141,6 +153,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("params_dir", type=Path)
     p.add_argument("--controller", action="append", default=[])
     p.add_argument("--mode", default="lockstep")
+    v = sub.add_parser("table-i")
+    v.add_argument("scenario")
+    v.add_argument("file", type=Path)
     m = sub.add_parser("metrics")
     m.add_argument("out", type=Path)
     m.add_argument("--table2", default=None)
@@ -151,6 +166,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                                        controllers=args.controller,
                                                        mode=args.mode):
                 print(f"{run}\t{package}\t{node}\t{path}")
+        elif args.command == "table-i":
+            print(write_table_i(args.scenario, args.file))
         else:
             print(write_metrics(args.out, table2_scenario=args.table2))
     except (ValueError, OSError) as err:

@@ -10,7 +10,6 @@ was.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import shlex
@@ -27,7 +26,7 @@ from experiments.progress import Reporter, StepCounts, count_steps
 from experiments.recording import record_run
 from experiments.report import portable_command
 from experiments.runner import prepare_run, run_controller, run_name
-from experiments.scenario import PlantSpec, Scenario
+from experiments.scenario import Scenario
 from experiments.scenario_file import (
     load_scenario,
     resolve_scenario,
@@ -35,6 +34,7 @@ from experiments.scenario_file import (
     shipped_scenarios,
 )
 from experiments.staging import create_partial, remove_stale_partials, swap_into
+from experiments.variants import TABLE_I_SUFFIX, table_i_variant
 
 __all__ = [
     "OUTPUTS",
@@ -62,20 +62,11 @@ PAPER_FIGURES: dict[str, tuple[int, ...]] = {
 }
 #: What a pipeline writes under its output directory (and replaces there).
 OUTPUTS: tuple[str, ...] = ("bags", "figures", "metrics.json", "report.md")
-TABLE_I_SUFFIX = "_table_i"
 
 class PipelineError(RuntimeError):
     """A pipeline step that cannot go on (the message says which and why)."""
 
 
-
-
-def table_i_variant(scenario: Scenario) -> Scenario:
-    """``scenario`` on the printed Table I plant, named ``<name>_table_i``."""
-    plant = PlantSpec(parameter_set="table_i", overrides={}, v_min=scenario.plant.v_min,
-                      v_max=scenario.plant.v_max)
-    return dataclasses.replace(scenario, name=scenario.name + TABLE_I_SUFFIX, plant=plant,
-                               description=scenario.description + " (extra: Table I plant)")
 
 
 @dataclass

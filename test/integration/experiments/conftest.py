@@ -24,10 +24,11 @@ def smoke_out(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def reproduction(tmp_path_factory) -> tuple[Path, dict, list[str]]:
-    """The README's main command, ``./reproduce --out DIR`` (about 10 s): the directory,
+    """The README's fast path, ``./reproduce --in-process --out DIR`` (about 10 s): the directory,
     its ``metrics.json`` and the progress lines on stderr."""
     out = tmp_path_factory.mktemp("repro") / "reproduction"
-    proc = subprocess.run([str(REPO / "reproduce"), "--out", str(out)], capture_output=True,
+    proc = subprocess.run([str(REPO / "reproduce"), "--in-process", "--out", str(out)],
+                          capture_output=True,
                           text=True, timeout=600, check=False, cwd=REPO)
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))

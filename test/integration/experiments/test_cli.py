@@ -335,7 +335,7 @@ def test_progress_off_a_terminal_is_a_line_per_run_and_quiet_is_silent(cli, tmp_
 
 
 def test_reproduce_script_quiet(repo_root, tmp_path):
-    proc = subprocess.run([str(repo_root / "reproduce"), "--quiet", "--no-extra",
+    proc = subprocess.run([str(repo_root / "reproduce"), "--in-process", "--quiet", "--no-extra",
                            "--no-figures", "--out", str(tmp_path / "r")], capture_output=True,
                           text=True, timeout=600, check=False)
     assert (proc.returncode, proc.stderr) == (0, "")

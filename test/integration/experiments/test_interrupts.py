@@ -84,7 +84,8 @@ def test_an_interrupted_run_cleans_up_and_says_so_in_one_line(cli, long_scenario
 def test_sigterm_during_the_reproduce_script(repo_root, tmp_path, wait_until, start_session):
     """``./reproduce`` execs the pipeline: SIGTERM to the script's pid reaches it."""
     out = tmp_path / "repro"
-    got, lines = _interrupt([str(repo_root / "reproduce"), "--out", str(out), "--jobs", "2"],
+    got, lines = _interrupt([str(repo_root / "reproduce"), "--in-process", "--out", str(out),
+                             "--jobs", "2"],
                             out, lambda p: p.send_signal(signal.SIGTERM), 1, wait_until,
                             start_session)
     assert got == 143

@@ -104,3 +104,32 @@ def in_process_positions() -> Any:
         return run_controller(sc, sc.controller(controller)).data.position
 
     return positions
+
+
+@pytest.fixture(scope="session")
+def both_reproductions(repo_root: Path, tmp_path_factory: pytest.TempPathFactory
+                       ) -> tuple[Path, Path, str]:
+    """``./reproduce`` (the node graph) and ``./reproduce --in-process`` into two
+    directories, once per session (the graph's takes about two minutes here): the two
+    directories and the graph run's stderr."""
+    base = tmp_path_factory.mktemp("reproduce")
+    env = dict(os.environ)
+    for key in ("ZENOH_SESSION_CONFIG_URI", "ZENOH_ROUTER_CONFIG_URI", "ZENOH_CONFIG_OVERRIDE"):
+        env.pop(key, None)
+    env.update({"ROS_DOMAIN_ID": str(next(_DOMAINS)), "NODE_RUNTIME": "embedded",
+                "HELI_USE_ROS2": "0", "PYTHONUNBUFFERED": "1",
+                "ZENOH_ROUTER_CHECK_ATTEMPTS": "-1"})
+    graph = subprocess.Popen([str(repo_root / "reproduce"), "--out", str(base / "graph")],
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True, start_new_session=True)
+    try:
+        _, err = graph.communicate(timeout=900)
+    finally:
+        for pid in session_pids(graph.pid):
+            os.kill(pid, signal.SIGKILL)
+    assert graph.returncode == 0, err
+    fast = subprocess.run([str(repo_root / "reproduce"), "--in-process", "--quiet", "--out",
+                           str(base / "in_process")], env=env, capture_output=True, text=True,
+                          timeout=600, check=False)
+    assert fast.returncode == 0, fast.stderr
+    return base / "graph", base / "in_process", err
