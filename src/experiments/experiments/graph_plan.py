@@ -12,6 +12,8 @@ nodes. The shell scripts call::
     python -m experiments.graph_plan plan SCENARIO PARAMS_DIR [--controller NAME]...
         [--mode lockstep|realtime]
     python -m experiments.graph_plan table-i SCENARIO FILE
+    python -m experiments.graph_plan replay BAG SPEC FILE
+    python -m experiments.graph_plan compare RECORDED_BAG REPLAYED_BAG
     python -m experiments.graph_plan metrics OUT [--table2 SCENARIO]
 
 ``plan`` prints one line per run: ``RUN<TAB>CONTROLLER<TAB>NODE<TAB>PARAMS_FILE`` (``NODE``
@@ -132,6 +134,54 @@ def write_table_i(scenario_text: str, path: Path) -> Path:
     return path
 
 
+def write_replay(bag: Path, text: str, path: Path) -> tuple[str, str, str]:
+    """Write the parameter file of a counterfactual through nodes: ``bag_player`` playing
+    ``bag`` in lockstep into the controller ``text`` (``--controller SPEC``,
+    :func:`experiments.controller_spec.choose_controller`, at the bag's ``Ts``), recorded
+    by ``recorder``. Returns ``(run name, package, node)``."""
+    from experiments.bag_reader import read_run_bag
+    from experiments.controller_spec import choose_controller
+    from experiments.counterfactual import counterfactual_name
+    from experiments.scenario_file import scenario_from_mapping
+
+    info = read_run_bag(bag).info or {}
+    if info.get("scenario") is None:
+        raise PlanError(f"{bag}: no run.yaml with the scenario (its Ts and controller)")
+    scenario = scenario_from_mapping(info["scenario"], source=f"{bag / 'run.yaml'}#scenario")
+    spec = choose_controller(text, Ts=scenario.Ts, recorded=scenario.controllers[0])
+    if spec.type not in CONTROLLER_PACKAGES:
+        raise PlanError(f"--controller: type {spec.type!r} has no node")
+    controller, _ = build_controller(spec, scenario)
+    package, _, node = CONTROLLER_PACKAGES[spec.type]
+    doc = {
+        node: {"ros__parameters": {**{k: plain(v) for k, v in
+                                      controller.config.as_parameters().items()},
+                                   "mode": "lockstep"}},
+        "bag_player": {"ros__parameters": {
+            "bag": str(bag.resolve()), "mode": "lockstep", "wait_for_subscribers": 1,
+            "topics": ["clock", "joint_states", "setpoint", "disturbance"]}},
+        "recorder": {"ros__parameters": {"controller_name": spec.name}},
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    return counterfactual_name(bag, spec.name), package, node
+
+
+def command_difference(recorded: Path, replayed: Path) -> float:
+    """The largest ``|motor_voltages|`` difference (V) between two bags, sample by sample
+    over the samples both hold."""
+    import numpy as np
+
+    from experiments.bag_reader import read_run_bag
+
+    a, b = read_run_bag(recorded), read_run_bag(replayed)
+    common, ia, ib = np.intersect1d(a.command_stamps_ns, b.command_stamps_ns,
+                                    return_indices=True)
+    if common.size == 0:
+        raise PlanError(f"{replayed}: no motor_voltages at the stamps of {recorded}")
+    return float(np.max(np.abs(a.command[ia] - b.command[ib])))
+
+
 def write_metrics(out: Path, *, table2_scenario: str | None = None) -> Path:
     """``OUT/metrics.json`` of every bag under ``OUT/bags/`` (as ``heli-experiments
     reproduce`` writes it), for ``heli-experiments report OUT``."""
@@ -156,6 +206,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     v = sub.add_parser("table-i")
     v.add_argument("scenario")
     v.add_argument("file", type=Path)
+    r = sub.add_parser("replay")
+    r.add_argument("bag", type=Path)
+    r.add_argument("spec")
+    r.add_argument("file", type=Path)
+    d = sub.add_parser("compare")
+    d.add_argument("recorded", type=Path)
+    d.add_argument("replayed", type=Path)
     m = sub.add_parser("metrics")
     m.add_argument("out", type=Path)
     m.add_argument("--table2", default=None)
@@ -166,6 +223,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                                                        controllers=args.controller,
                                                        mode=args.mode):
                 print(f"{run}\t{package}\t{node}\t{path}")
+        elif args.command == "replay":
+            print("\t".join(write_replay(args.bag, args.spec, args.file)))
+        elif args.command == "compare":
+            print(f"{command_difference(args.recorded, args.replayed):.3g}")
         elif args.command == "table-i":
             print(write_table_i(args.scenario, args.file))
         else:
