@@ -23,7 +23,7 @@ while [ "$#" -gt 0 ]; do
     *) [ -z "$bag" ] || die "one BAG only"; bag=$1; shift ;;
   esac
 done
-[ -n "$bag" ] && [ -d "$bag" ] || die "BAG: give a bag directory (see --help)"
+if [ -z "$bag" ] || [ ! -d "$bag" ]; then die "BAG: give a bag directory (see --help)"; fi
 [ -n "$spec" ] || die "--controller SPEC missing (see --help)"
 bag=$(cd "$bag" && pwd)
 [ -n "$out" ] || out=$(dirname "$(dirname "$bag")")
