@@ -54,7 +54,7 @@ for i in "${!PIDS[@]}"; do
 done
 PIDS=() NAMES=()
 "$PY" -m experiments.graph_plan metrics "$tmp" --table2 exp2_constrained >/dev/null
-"$PY" -m experiments.cli report "$tmp" >&2
+"$PY" -m experiments.cli report "$tmp" >/dev/null
 for item in bags figures metrics.json report.md; do
   rm -rf "${out:?}/$item"
   mv "$tmp/$item" "$out/$item"
