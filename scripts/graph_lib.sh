@@ -144,6 +144,30 @@ stop_all() {
   LOGS=()
 }
 
+# stop_others_then_recorder BAG: SIGINT to every started node but the first (the
+# recorder), then wait until the recorder's bag stops growing (it writes what it holds
+# every flush_interval = 0.5 s; unchanged over 1.5 s: it has taken everything sent), at
+# most 30 s, then SIGINT to the recorder too.
+stop_others_then_recorder() {
+  local i pid size last="" same=0 deadline
+  for i in "${!PIDS[@]}"; do
+    [ "$i" = 0 ] || kill -INT -- "-${PIDS[$i]}" 2>/dev/null || true
+  done
+  for i in "${!PIDS[@]}"; do
+    [ "$i" = 0 ] && continue
+    pid=${PIDS[$i]}
+    deadline=$((SECONDS + 10))
+    while kill -0 "$pid" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do sleep 0.05; done
+  done
+  deadline=$((SECONDS + 30))
+  while [ "$same" -lt 3 ] && [ "$SECONDS" -lt "$deadline" ]; do
+    sleep 0.5
+    size=$(cat "$1"/*.mcap 2>/dev/null | wc -c)
+    if [ "$size" = "$last" ]; then same=$((same + 1)); else same=0; last=$size; fi
+  done
+  stop_all
+}
+
 stop_router() {
   if [ -n "$ROUTER_PID" ]; then
     kill -TERM -- "-$ROUTER_PID" 2>/dev/null || true

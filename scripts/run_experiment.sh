@@ -90,7 +90,7 @@ while IFS=$'\t' read -r run package node params; do
     exit 1
   fi
   fail_if_dead
-  stop_all
+  stop_others_then_recorder "$bag"
   grep -Eq "finished" "$logs/recorder_node.log" || {
     say "recorder_node did not finish its bag; its last lines:"
     tail -n 15 "$logs/recorder_node.log" >&2
