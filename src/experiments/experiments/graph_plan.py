@@ -3,11 +3,11 @@ results directory's ``metrics.json`` once the runs are recorded (``scripts/``).
 
 A graph run runs one of a scenario's controllers (``docs/graph.md``). Its parameter file
 (``NODE: {ros__parameters: {...}}``, as ``--params-file`` reads it) gives each node of
-the run exactly what the in-process runner would build (:func:`experiments.runner.
-build_plant`, :func:`experiments.runner.build_controller`): the simulator the scenario's
-plant, the controller node its resolved configuration (``config.as_parameters()``), the
-scenario and recorder nodes the scenario and controller names; ``mode`` for the loop's
-nodes. The shell scripts call::
+the run exactly what the in-process runner would build: the simulator the scenario's
+plant (:func:`experiments.graph_parameters.plant_parameters`, as ``heli_loop`` gives
+it), the controller node its resolved configuration (``config.as_parameters()`` of
+:func:`experiments.runner.build_controller`), the scenario and recorder nodes the
+scenario and controller names; ``mode`` for the loop's nodes. The shell scripts call::
 
     python -m experiments.graph_plan plan SCENARIO PARAMS_DIR [--controller NAME]...
         [--mode lockstep|realtime]
@@ -33,7 +33,8 @@ from typing import Any
 import yaml
 
 from experiments.analysis import analyse_bag, metrics_document
-from experiments.runner import build_controller, build_plant, plain, run_name
+from experiments.graph_parameters import MODES, plant_parameters
+from experiments.runner import build_controller, plain, run_name
 from experiments.scenario import ControllerSpec, Scenario
 from experiments.scenario_file import is_name, resolve_scenario
 from experiments.variants import table_i_variant
@@ -46,7 +47,6 @@ CONTROLLER_PACKAGES: dict[str, tuple[str, str, str]] = {
     "epsac": ("epsac_controller", "epsac_node", "epsac"),
     "lqr": ("lqr_controller", "lqr_node", "lqr"),
 }
-MODES = ("lockstep", "realtime")
 
 
 class PlanError(ValueError):
@@ -54,17 +54,13 @@ class PlanError(ValueError):
 
 
 def simulator_parameters(scenario: Scenario) -> dict[str, Any]:
-    """``heli_sim_node``'s parameters of the scenario's plant (the one
-    :func:`~experiments.runner.build_plant` builds)."""
+    """``heli_sim_node``'s parameters of the scenario's plant
+    (:func:`experiments.graph_parameters.plant_parameters`); a scenario that overrides
+    any plant value is refused."""
     if scenario.plant.overrides:
         raise PlanError(f"{scenario.source}: plant.overrides has no heli_sim_node parameter"
                         f" (the node takes parameter_set, Ts, v_min, v_max, initial_state)")
-    _, desc = build_plant(scenario)
-    config = desc["config"]
-    return {"parameter_set": scenario.plant.parameter_set, "Ts": float(scenario.Ts),
-            "initial_state": [float(x) for x in scenario.initial_state],
-            "v_min": [float(v) for v in config["v_min"]],
-            "v_max": [float(v) for v in config["v_max"]]}
+    return plant_parameters(scenario)
 
 
 def run_parameters(scenario: Scenario, spec: ControllerSpec, scenario_arg: str,
