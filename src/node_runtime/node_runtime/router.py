@@ -105,6 +105,10 @@ def _cannot_start(exc: BaseException, endpoints: list[str]) -> str:
     return f"cannot start: {zenoh_error_text(exc)}"
 
 
+#: Seconds a stopping router waits for its Zenoh session to close.
+CLOSE_TIMEOUT_S = 3.0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = OneLineArgumentParser(
         prog=PROG, description="Zenoh router for ROS 2 nodes speaking rmw_zenoh "
@@ -148,7 +152,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{PROG}: ready, zid {session.zid()}, listening on {listening}", flush=True)
     while not stop.wait(0.5):
         pass
-    session.close()
+    # Zenoh's close can block on a link that is going away; a router asked to stop must
+    # stop, so the close gets CLOSE_TIMEOUT_S and then the process ends regardless.
+    closer = threading.Thread(target=session.close, daemon=True)
+    closer.start()
+    closer.join(CLOSE_TIMEOUT_S)
+    if closer.is_alive():
+        print(f"{PROG}: stopped (the Zenoh session did not close within"
+              f" {CLOSE_TIMEOUT_S:g} s)", flush=True)
+        os._exit(0)
     print(f"{PROG}: stopped", flush=True)
     return 0
 
