@@ -197,7 +197,11 @@ def test_lockstep_joint_states_equal_the_plant_stepped_in_process(procs: Any,
         if k < n:
             plant.step(volts[k], taus[k])
     wall = first[n][0] - first[0][0]
-    assert peer.clock_ns[-1] == n * TS_NS and peer.clock_ns == sorted(peer.clock_ns)
+    # clock and joint_states are separate topics with no order between them: wait for
+    # clock(n) rather than assume it came before joint_states(n).
+    peer.spin_until(lambda: bool(peer.clock_ns) and peer.clock_ns[-1] == n * TS_NS, 10.0,
+                    f"clock({n})")
+    assert peer.clock_ns == sorted(peer.clock_ns)
     d = peer.fresh_diagnostics(lambda d: d["sample"] == str(n), 10.0, "final diagnostics")
     assert d["mode"] == "lockstep" and d["timeouts"] == "0" and d["steps"] == str(n)
     print(f"\nlockstep: {n} samples in {wall:.3f} s of wall time, {n * 0.01 / wall:.1f}x real "
