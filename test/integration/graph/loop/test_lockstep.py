@@ -49,7 +49,10 @@ def _check_run(graph, scenario: str, controller: str, node: str, started: float)
     assert position <= TOLERANCE and velocity <= TOLERANCE
     assert {int(ns) for ns in reference.data.command_stamps_ns} <= answered
     assert sim is not None and sim.values["timeouts"] == "0"
-    assert sim.values["dropped"] == "0"
+    # A state the simulator resent (its answer looked late on a loaded machine) may be
+    # answered twice; the second answer is stale and dropped. Nothing else may be dropped.
+    stale = int(sim.values.get("dropped.motor_voltages.stale", "0"))
+    assert int(sim.values["dropped"]) == stale <= int(sim.values["resends"])
 
 
 @pytest.mark.parametrize(("scenario", "controller"), COMPOSED,
