@@ -3,7 +3,7 @@
 EPSAC's model output ``x_i(t)`` (eq 1) is the response of row ``i`` of a transfer matrix
 to the applied inputs, in deviation from the operating point. Each continuous entry
 ``num_ij(s)/den_ij(s)`` is realised in state space and discretised with ZOH at ``Ts``
-(:func:`scipy.signal.cont2discrete`); the entries are stacked into one discrete
+(:mod:`heli_contract.lti`); the entries are stacked into one discrete
 state-space model, so one step of the model costs a matrix-vector product whatever the
 elapsed time (the history is never re-simulated).
 """
@@ -14,9 +14,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.signal
 from numpy.typing import NDArray
 
+from heli_contract.lti import tf2ss, zoh
 from heli_contract.validation import FieldError
 
 __all__ = [
@@ -63,8 +63,9 @@ def discretise_transfer_matrix(
 ) -> DiscreteModel:
     """ZOH discretisation of the transfer matrix ``num[i][j](s) / den[i][j](s)``.
 
-    Each nonzero entry gets its own state-space block (:func:`scipy.signal.tf2ss`, then
-    :func:`scipy.signal.cont2discrete` with ``method="zoh"``); the blocks are stacked
+    Each nonzero entry gets its own state-space block (:func:`heli_contract.lti.tf2ss`, then
+    :func:`heli_contract.lti.zoh`, as :mod:`scipy.signal` computes them); the blocks are
+    stacked
     block-diagonally, input ``j`` driving the blocks of column ``j`` and output ``i``
     summing the blocks of row ``i``. Entries must be strictly proper.
     """
@@ -76,13 +77,13 @@ def discretise_transfer_matrix(
             a = np.atleast_1d(np.asarray(den[i][j], dtype=float))
             if not np.any(b != 0.0):
                 continue
-            Ac, Bc, Cc, Dc = scipy.signal.tf2ss(b, a)
+            Ac, Bc, Cc, Dc = tf2ss(b, a)
             if np.any(np.abs(Dc) > 0.0):
                 raise FieldError("model_num",
                                  f"model_num[{i}][{j}]: the entry must be strictly proper",
                                  num[i][j])
-            Ad, Bd, Cd, _Dd, _ = scipy.signal.cont2discrete((Ac, Bc, Cc, Dc), Ts, method="zoh")
-            blocks.append((i, j, np.asarray(Ad), np.asarray(Bd), np.asarray(Cd)))
+            Ad, Bd = zoh(Ac, Bc, Ts)
+            blocks.append((i, j, Ad, Bd, Cc))
     n_states = sum(blk[2].shape[0] for blk in blocks)
     A = np.zeros((n_states, n_states))
     B = np.zeros((n_states, n_u))

@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from numpy.typing import NDArray
+
+from heli_contract.lti import zoh
 
 __all__ = [
     "augmented_continuous",
@@ -53,13 +54,11 @@ def augmented_discrete(
 ) -> tuple[FloatArray, FloatArray]:
     """``(Φₐ, Γₐ)`` of the sampled loop as the controller implements it.
 
-    ``x⁺ = A_d x + B_d u`` (ZOH, :func:`scipy.signal.cont2discrete`) and
+    ``x⁺ = A_d x + B_d u`` (ZOH, :func:`heli_contract.lti.zoh`) and
     ``z⁺ = z + Ts C x`` (forward Euler of ``ż = y − r``; ``r`` enters as an input).
     """
     n_x, n_u, n_y = A.shape[0], B.shape[1], C.shape[0]
-    Ad, Bd, *_ = scipy.signal.cont2discrete(
-        (A, B, np.eye(n_x), np.zeros((n_x, n_u))), Ts, method="zoh"
-    )
+    Ad, Bd = zoh(A, B, Ts)
     Phi = np.eye(n_x + n_y)
     Phi[:n_x, :n_x] = Ad
     Phi[n_x:, :n_x] = Ts * C
