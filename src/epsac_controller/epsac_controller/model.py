@@ -63,10 +63,9 @@ def discretise_transfer_matrix(
 ) -> DiscreteModel:
     """ZOH discretisation of the transfer matrix ``num[i][j](s) / den[i][j](s)``.
 
-    Each nonzero entry gets its own state-space block (:func:`heli_contract.lti.tf2ss`, then
-    :func:`heli_contract.lti.zoh`, as :mod:`scipy.signal` computes them); the blocks are
-    stacked
-    block-diagonally, input ``j`` driving the blocks of column ``j`` and output ``i``
+    Each nonzero entry gets its own state-space block (:func:`heli_contract.lti.tf2ss`,
+    then :func:`heli_contract.lti.zoh`, as :mod:`scipy.signal` computes them); the blocks
+    are stacked block-diagonally, input ``j`` driving the blocks of column ``j`` and output ``i``
     summing the blocks of row ``i``. Entries must be strictly proper.
     """
     n_y, n_u = len(num), len(num[0])
