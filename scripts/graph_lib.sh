@@ -94,10 +94,12 @@ start() {
   LOGS+=("$log")
 }
 
-# fail_if_dead: exit 1 with the last log lines of a node that has exited.
+# fail_if_dead [PID]: exit 1 with the last log lines of a node that has exited (PID, a
+# process expected to end, excepted).
 fail_if_dead() {
   local i status
   for i in "${!PIDS[@]}"; do
+    [ "${PIDS[$i]}" != "${1:-}" ] || continue
     if ! kill -0 "${PIDS[$i]}" 2>/dev/null; then
       status=0
       wait "${PIDS[$i]}" || status=$?
@@ -109,13 +111,34 @@ fail_if_dead() {
   done
 }
 
-# wait_node NODE: until NODE (/name) is in the node list (discovery), failing early when a
-# started node exits; at most WAIT_TIMEOUT s.
+# finish PID: wait for the started process PID to end, failing early when another one
+# exits; then forget it (stop_all no longer signals it). Sets FINISH_STATUS.
+finish() {
+  local i
+  while kill -0 "$1" 2>/dev/null; do
+    fail_if_dead "$1"
+    sleep 0.2
+  done
+  FINISH_STATUS=0
+  wait "$1" || FINISH_STATUS=$?
+  for i in "${!PIDS[@]}"; do
+    if [ "${PIDS[$i]}" = "$1" ]; then unset "PIDS[$i]" "NAMES[$i]" "LOGS[$i]"; fi
+  done
+}
+
+# wait_node NODE...: until every NODE (/name) is in the node list (discovery; one listing
+# per round), failing early when a started node exits; at most WAIT_TIMEOUT s.
 wait_node() {
-  local deadline=$((SECONDS + WAIT_TIMEOUT))
-  until ros_node_list 2>/dev/null | grep -qx "$1"; do
+  local deadline=$((SECONDS + WAIT_TIMEOUT)) listed name missing
+  while :; do
+    listed=$(ros_node_list 2>/dev/null || true)
+    missing=""
+    for name in "$@"; do
+      grep -qx -- "$name" <<<"$listed" || missing="$missing $name"
+    done
+    [ -n "$missing" ] || return 0
     fail_if_dead
-    [ "$SECONDS" -lt "$deadline" ] || die "node $1 did not appear within ${WAIT_TIMEOUT} s"
+    [ "$SECONDS" -lt "$deadline" ] || die "node(s)$missing did not appear within ${WAIT_TIMEOUT} s"
   done
 }
 

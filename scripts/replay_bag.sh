@@ -40,14 +40,13 @@ mkdir -p "$logs"
 say "$run: recorder, $node, bag_player (lockstep)"
 start recorder_node "$logs/recorder_node.log" ros_run experiments recorder_node --ros-args \
   --params-file "$params" -p "output:=$target"
-wait_line "$logs/recorder_node.log" "recording [0-9]+ topics" recorder_node
 start "$node" "$logs/$node.log" ros_run "$package" "${node}_node" --ros-args --params-file "$params"
-wait_node "/$node"
-ros_run experiments bag_player --ros-args --params-file "$params" </dev/null \
-  >"$logs/bag_player.log" 2>&1 &
-player=$!
-while kill -0 "$player" 2>/dev/null; do fail_if_dead; sleep 0.2; done
-wait "$player" || { tail -n 15 "$logs/bag_player.log" >&2; die "bag_player failed"; }
+wait_line "$logs/recorder_node.log" "recording [0-9]+ topics" recorder_node
+wait_node /recorder "/$node"
+start bag_player "$logs/bag_player.log" ros_run experiments bag_player --ros-args \
+  --params-file "$params"
+finish "${PIDS[-1]}"
+[ "$FINISH_STATUS" = 0 ] || { tail -n 15 "$logs/bag_player.log" >&2; die "bag_player failed"; }
 stop_all
 grep -h "played" "$logs/bag_player.log" >&2 || true
 say "$run: bag $target; largest |motor_voltages - recorded| $("$PY" -m experiments.graph_plan compare "$bag" "$target") V"

@@ -60,30 +60,29 @@ while IFS=$'\t' read -r run package node params; do
   rm -rf "$bag"
   mkdir -p "$logs"
   say "$run: starting recorder_node, $node, heli_sim, scenario_node ($mode)"
+  # The recorder and the controller start together: neither publishes before a sample.
+  # Both are in the graph before heli_sim starts, so its first sample is recorded and
+  # answered. In lockstep, scenario_node starts with heli_sim: the simulator waits for
+  # disturbance(0), and scenario_node sends the samples again to a subscriber that comes
+  # late. In real time, heli_sim runs once started, so scenario_node follows it.
   mapfile -t rec_args < <(node_args recorder)
   start recorder_node "$logs/recorder_node.log" \
     ros_run experiments recorder_node --ros-args --params-file "$params" -p "output:=$bag" \
     "${rec_args[@]+"${rec_args[@]}"}"
-  wait_line "$logs/recorder_node.log" "recording [0-9]+ topics" recorder_node
-  wait_node /recorder
   mapfile -t ctl_args < <(node_args "$node")
   start "$node" "$logs/$node.log" ros_run "$package" "${node}_node" --ros-args \
     --params-file "$params" "${ctl_args[@]+"${ctl_args[@]}"}"
-  wait_node "/$node"
+  wait_line "$logs/recorder_node.log" "recording [0-9]+ topics" recorder_node
+  wait_node /recorder "/$node"
   mapfile -t sim_args < <(node_args heli_sim)
   start heli_sim "$logs/heli_sim.log" ros_run heli_sim heli_sim_node --ros-args \
     --params-file "$params" -p startup_timeout:=60.0 "${sim_args[@]+"${sim_args[@]}"}"
-  wait_node /heli_sim
+  [ "$mode" = lockstep ] || wait_node /heli_sim
   mapfile -t scn_args < <(node_args scenario_node)
-  ros_run experiments scenario_node --ros-args --params-file "$params" \
-    -p wait_timeout:=60.0 "${scn_args[@]+"${scn_args[@]}"}" </dev/null >"$logs/scenario_node.log" 2>&1 &
-  scenario_pid=$!
-  while kill -0 "$scenario_pid" 2>/dev/null; do
-    fail_if_dead
-    sleep 0.2
-  done
-  scenario_status=0
-  wait "$scenario_pid" || scenario_status=$?
+  start scenario_node "$logs/scenario_node.log" ros_run experiments scenario_node \
+    --ros-args --params-file "$params" -p wait_timeout:=60.0 "${scn_args[@]+"${scn_args[@]}"}"
+  finish "${PIDS[-1]}"
+  scenario_status=$FINISH_STATUS
   if [ "$scenario_status" != 0 ]; then
     say "scenario_node exited (status $scenario_status); its last lines ($logs/scenario_node.log):"
     tail -n 15 "$logs/scenario_node.log" >&2
