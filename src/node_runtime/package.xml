@@ -16,6 +16,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>example_interfaces</exec_depend>
   <exec_depend>rosidl_runtime_py</exec_depend>
+  <exec_depend>heli_contract</exec_depend>
   <!-- eclipse-zenoh, rosbags: no rosdep keys; installed with pip (only needed without rclpy). -->
   <test_depend>python3-pytest</test_depend>
 

@@ -15,7 +15,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*.yaml")),
     ],
-    install_requires=["setuptools"],
+    install_requires=["setuptools", "heli_contract"],
     zip_safe=True,
     maintainer="EPSAC helicopter maintainers",
     maintainer_email="maintainers@epsac-heli.invalid",

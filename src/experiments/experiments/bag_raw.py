@@ -19,7 +19,9 @@ from typing import Any
 import numpy as np
 
 from experiments.bag_common import BagError
+from experiments.bag_metadata import bag_files, check_bag_directory, read_metadata
 from experiments.bag_reindex import unfinished_reason
+from experiments.mcap_bounds import decompress_chunk
 
 __all__ = ["RawTopic", "read_raw_topics"]
 
@@ -98,18 +100,6 @@ def _read_rosbags(reader: Any, topics: Sequence[str]) -> dict[str, RawTopic]:
     return {t: _from_list(types[t], items[t]) for t in items}
 
 
-def _decompress(compression: str, data: bytes, size: int) -> bytes | None:
-    if compression == "zstd":
-        import zstandard
-
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if compression == "lz4":
-        import lz4.frame
-
-        return lz4.frame.decompress(data)
-    return None
-
-
 _CHUNK_HEAD = struct.Struct("<BQQQQII")  # opcode, length, start, end, size, crc, len(compression)
 
 
@@ -166,9 +156,8 @@ def _read_mcap_fast(files: Sequence[Path], topics: Sequence[str]) -> dict[str, R
                     return None
                 records, records_base = raw_arr[records_at:records_at + size], records_at
             else:
-                data = _decompress(compression, raw[records_at:records_at + records_len], size)
-                if data is None or len(data) != size:
-                    return None
+                data = decompress_chunk(compression, raw[records_at:records_at + records_len],
+                                        size, f"{file}: chunk at byte {start}")
                 records = np.frombuffer(data, dtype=np.uint8)
                 records_base = file_size
                 file_buffers.append(records)
@@ -220,13 +209,18 @@ def read_raw_topics(path: str | Path, topics: Sequence[str], *,
     the command that makes it whole (:mod:`experiments.bag_reindex`).
     """
     path = Path(path)
+    if path.is_dir():
+        check_bag_directory(path)
     unfinished = unfinished_reason(path) if path.is_dir() else None
     if unfinished is not None:
         raise BagError(unfinished)
     if not exact:  # not a directory: no files here, and _open_reader refuses it
         files = _mcap_files(path)
         if files is not None:
-            fast = _read_mcap_fast(files, topics)
+            try:
+                fast = _read_mcap_fast(files, topics)
+            except (IndexError, ValueError, struct.error):  # offsets it cannot follow
+                fast = None
             if fast is not None:
                 return fast
     reader = _open_reader(path)
@@ -241,15 +235,11 @@ def read_raw_topics(path: str | Path, topics: Sequence[str], *,
 
 def _mcap_files(path: Path) -> list[Path] | None:
     """The bag's MCAP files per ``metadata.yaml``, or ``None`` if it is not uncompressed MCAP."""
-    import yaml
-
-    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
     try:
-        meta = yaml.load((path / "metadata.yaml").read_text(encoding="utf-8"), Loader=loader)
-        info = meta["rosbag2_bagfile_information"]
+        info = read_metadata(path)
         if info.get("storage_identifier") != "mcap" or (info.get("compression_mode") or ""):
             return None
-        files = [path / Path(p).name for p in info["relative_file_paths"]]
-    except (OSError, yaml.YAMLError, KeyError, TypeError):
+        files = bag_files(path, info)
+    except BagError:
         return None
     return files if files and all(f.is_file() for f in files) else None

@@ -88,10 +88,14 @@ def read_run_bag(path: str | Path, *, exact: bool = False) -> RunData:
     if run_yaml.is_file():
         import yaml
 
+        from heli_contract.bounded_yaml import load_yaml, read_yaml_file
+
         try:
-            info = yaml.safe_load(run_yaml.read_text(encoding="utf-8")) or {}
+            info = load_yaml(read_yaml_file(run_yaml)) or {}
+        except UnicodeDecodeError as err:
+            raise BagError(f"{run_yaml}: not UTF-8 text: {err}") from None
         except yaml.YAMLError as err:
-            raise BagError(f"{run_yaml}: not valid YAML: {err}") from None
+            raise BagError(f"{run_yaml}: not valid YAML: {' '.join(str(err).split())}") from None
     end_ns = _end_ns(info)
     js = decode_joint_states(raws["/joint_states"], exact, "/joint_states")
     order = _first_per_stamp(js["stamp_ns"], end_ns)

@@ -25,6 +25,7 @@ from typing import Any
 
 from experiments.bag_common import REINDEX_COMMAND, BagError, typestore
 from experiments.bag_stream import StreamingBagWriter
+from experiments.mcap_bounds import decompress_chunk
 
 __all__ = ["ReindexReport", "has_summary", "mcap_files", "reindex_bag", "unfinished_reason"]
 
@@ -71,15 +72,13 @@ class ReindexReport:
 def mcap_files(path: Path) -> list[Path]:
     """The MCAP files of the bag directory ``path``: those ``metadata.yaml`` names, or, if
     it is missing or unreadable, every ``*.mcap`` in the directory."""
-    import yaml
+    from experiments.bag_metadata import bag_files, read_metadata
 
     try:
-        meta = yaml.safe_load((path / "metadata.yaml").read_text(encoding="utf-8"))
-        names = meta["rosbag2_bagfile_information"]["relative_file_paths"]
-        files = [path / Path(str(p)).name for p in names]
+        files = bag_files(path, read_metadata(path))
         if files and all(f.suffix == ".mcap" and f.is_file() for f in files):
             return files
-    except (OSError, yaml.YAMLError, KeyError, TypeError):
+    except BagError:  # missing, refused or naming files outside: the directory's own
         pass
     return sorted(p for p in path.glob("*.mcap") if p.is_file())
 
@@ -162,7 +161,8 @@ def _read_records(raw: bytes) -> _Records:
         stream = ReadDataStream(BytesIO(raw[pos + _RECORD_HEAD.size:end]))
         try:
             if opcode == Opcode.CHUNK:
-                for record in breakup_chunk(Chunk.read(stream), validate_crc=True):
+                for record in breakup_chunk(_decompressed(Chunk.read(stream), pos),
+                                            validate_crc=True):
                     take(record)
             elif opcode == Opcode.SCHEMA:
                 take(Schema.read(stream))
@@ -179,6 +179,19 @@ def _read_records(raw: bytes) -> _Records:
             out.kept = pos + len(_MAGIC) if out.complete else pos
             break
     return out
+
+
+def _decompressed(chunk: Any, pos: int) -> Any:
+    """``chunk`` with its records decompressed within bounds
+    (:func:`~experiments.mcap_bounds.decompress_chunk`), as an uncompressed chunk."""
+    from mcap.records import Chunk
+
+    data = decompress_chunk(chunk.compression, chunk.data, chunk.uncompressed_size,
+                            f"chunk at byte {pos}")
+    return Chunk(compression="", data=data, message_start_time=chunk.message_start_time,
+                 message_end_time=chunk.message_end_time,
+                 uncompressed_crc=chunk.uncompressed_crc,
+                 uncompressed_size=chunk.uncompressed_size)
 
 
 def _connection(writer: StreamingBagWriter, channel: Any, schemas: dict[int, Any],

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from experiments.bag_common import BagError, typestore
+from experiments.bag_metadata import check_bag_directory
 from experiments.bag_reindex import unfinished_reason
 from heli_contract.topics import (
     CLOCK,
@@ -78,6 +79,7 @@ def read_bag(path: str | Path) -> list[BagMessage]:
     path = Path(path)
     if not path.is_dir():
         raise BagError(f"{path}: not a bag directory (no such directory)")
+    check_bag_directory(path)
     unfinished = unfinished_reason(path)
     if unfinished is not None:
         raise BagError(unfinished)

@@ -84,11 +84,14 @@ def load_node_parameters(path: str | Path, node: str = "scenario_node") -> dict[
     """
     import yaml
 
+    from heli_contract.bounded_yaml import load_yaml, read_yaml_file
+
     p = Path(path)
     try:
-        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as err:
-        raise ScenarioError(str(p), "", f"cannot read parameter file: {err}") from None
+        doc = load_yaml(read_yaml_file(p))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+        raise ScenarioError(str(p), "", "cannot read parameter file: "
+                            + " ".join(str(err).split())) from None
     if not isinstance(doc, dict):
         raise ScenarioError(str(p), "", "expected a mapping of node: {ros__parameters: ...}")
     body = doc.get(node, doc.get(f"/{node}", doc.get("/**")))

@@ -1,6 +1,7 @@
 """Scenario files: reading them, validating them with line numbers, finding shipped ones.
 
-A scenario file is YAML (read with ``yaml.safe_load``; every key in
+A scenario file is YAML (read with the bounded loader of :mod:`heli_contract.bounded_yaml`,
+``yaml.safe_load`` within size, depth and alias-expansion limits; every key in
 ``docs/experiments.md``). Validation runs before anything else and refuses, with the
 file, the field and the line, any unknown key, wrong type, event at or after the end,
 negative duration, unknown window and so on. A refused file yields no
@@ -38,6 +39,7 @@ from experiments.scenario import (
     ScenarioError,
     line_of,
 )
+from heli_contract.bounded_yaml import compose_yaml, load_yaml, read_yaml_file
 
 __all__ = [
     "is_name",
@@ -63,7 +65,7 @@ def _line_map(text: str) -> dict[FieldPath, int]:
     """Map each key/item path of a YAML document to its 1-based line (from ``yaml.compose``)."""
     lines: dict[FieldPath, int] = {}
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        root = compose_yaml(text)
     except yaml.YAMLError:
         return lines
 
@@ -95,14 +97,18 @@ def load_scenario(path: str | Path) -> Scenario:
 
 def _read_text(path: Path) -> str:
     try:
-        return path.read_text(encoding="utf-8")
+        return read_yaml_file(path)
     except OSError as err:
         raise ScenarioError(str(path), "", f"cannot read file: {err.strerror or err}") from None
+    except UnicodeDecodeError as err:
+        raise ScenarioError(str(path), "", f"not UTF-8 text: {err}") from None
+    except yaml.YAMLError as err:  # too long
+        raise ScenarioError(str(path), "", f"refused: {err}") from None
 
 
 def _yaml_document(text: str, source: str) -> object:
     try:
-        return yaml.safe_load(text)
+        return load_yaml(text)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         problem = getattr(err, "problem", None) or str(err)
@@ -506,9 +512,10 @@ def resolve_scenario(arg: str | Path) -> Scenario:
         path = path / "run.yaml"
     if path.is_file() and path.name == "run.yaml":
         try:
-            info = yaml.safe_load(path.read_text(encoding="utf-8"))
-        except (OSError, yaml.YAMLError) as err:
-            raise ScenarioError(str(path), "", f"cannot read run.yaml: {err}") from None
+            info = load_yaml(read_yaml_file(path))
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as err:
+            raise ScenarioError(str(path), "", "cannot read run.yaml: "
+                                + " ".join(str(err).split())) from None
         if not isinstance(info, dict) or "scenario" not in info:
             raise ScenarioError(str(path), "scenario", "run.yaml has no 'scenario' entry")
         return scenario_from_mapping(info["scenario"], source=f"{path}#scenario")

@@ -7,9 +7,11 @@
 - :mod:`heli_contract.diagnostics`: a controller's diagnostics as ``DiagnosticStatus``
   field values, and back;
 - :mod:`heli_contract.controller`: the controller interface (:class:`Controller`) and
-  the registry of controller types.
+  the registry of controller types;
+- :mod:`heli_contract.bounded_yaml`: the one bounded YAML loader every reader of YAML
+  files uses (size, depth, alias expansion and node count limits).
 
 Importing this package imports nothing; its modules import the standard library and
-numpy (``paper`` and ``topics`` the standard library only), never a middleware or
+numpy (``paper`` and ``topics`` the standard library only; ``bounded_yaml`` PyYAML), never a middleware or
 another package of the workspace.
 """

@@ -196,9 +196,11 @@ def _file_parameters(path: str) -> set[str]:
     """Every parameter name a parameter file sets, for any node (empty if unreadable)."""
     import yaml
 
+    from heli_contract.bounded_yaml import load_yaml, read_yaml_file
+
     try:
-        doc = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError):
+        doc = load_yaml(read_yaml_file(path))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
         return set()
     names: set[str] = set()
 

@@ -17,6 +17,8 @@ from typing import Any
 
 import yaml
 
+from heli_contract.bounded_yaml import load_yaml, read_yaml_file
+
 from .messages import Message, get_message
 
 __all__ = [
@@ -245,7 +247,7 @@ def value_from_yaml(text: str) -> Any:
     anything else (including dates and mappings) -> the string itself.
     """
     try:
-        value = yaml.safe_load(text)
+        value = load_yaml(text)
     except yaml.YAMLError:
         return text
     return _normalize_yaml_value(value, text)
@@ -264,6 +266,11 @@ def _normalize_yaml_value(value: Any, text: str | None = None) -> Any:
     if value is None and text is not None:
         return text
     return text if text is not None else str(value)
+
+
+def _one_line(exc: BaseException) -> str:
+    """A YAML error's text on one line (PyYAML's spans several)."""
+    return " ".join(str(exc).split())
 
 
 class ParameterFileError(ValueError):
@@ -320,13 +327,14 @@ def load_parameter_file(path: str | Path) -> list[tuple[str, dict[str, Any]]]:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        doc = load_yaml(read_yaml_file(path))
     except OSError as exc:
-        raise ParameterFileError(f"cannot read parameter file {path}: {exc}") from exc
-    try:
-        doc = yaml.safe_load(text)
+        raise ParameterFileError(f"cannot read parameter file {path}: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ParameterFileError(f"parameter file {path} is not UTF-8 text: {exc}") from None
     except yaml.YAMLError as exc:
-        raise ParameterFileError(f"parameter file {path} is not valid YAML: {exc}") from exc
+        raise ParameterFileError(f"parameter file {path} is not valid YAML: "
+                                 f"{_one_line(exc)}") from None
     if doc is None:
         return []
     if not isinstance(doc, dict):
