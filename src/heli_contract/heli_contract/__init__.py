@@ -12,6 +12,6 @@
   files uses (size, depth, alias expansion and node count limits).
 
 Importing this package imports nothing; its modules import the standard library and
-numpy (``paper`` and ``topics`` the standard library only; ``bounded_yaml`` PyYAML), never a middleware or
-another package of the workspace.
+numpy (``paper`` and ``topics`` the standard library only; ``bounded_yaml`` PyYAML),
+never a middleware or another package of the workspace.
 """

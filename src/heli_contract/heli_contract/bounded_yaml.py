@@ -51,6 +51,7 @@ class YamlLimitError(yaml.MarkedYAMLError):
         return f"{self.problem} (line {self.problem_mark.line + 1})"
 
 
+_Parser: Any
 try:  # libyaml's parser when PyYAML has it (twice as fast); the composer stays ours
     from yaml._yaml import CParser as _Parser
 except ImportError:  # pragma: no cover - PyYAML built without libyaml
@@ -62,6 +63,8 @@ class _BoundedComposer(Composer):
 
     max_depth = MAX_DEPTH
     max_nodes = MAX_NODES
+    check_event: Any  # the parser's (PyYAML's Parser or libyaml's CParser)
+    peek_event: Any
 
     def _start_counts(self) -> None:
         self._depth = 0
@@ -72,7 +75,7 @@ class _BoundedComposer(Composer):
         node = self.get_single_node()
         return None if node is None else self.construct_document(node)  # type: ignore[attr-defined]
 
-    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node:
+    def compose_node(self, parent: Any, index: Any) -> Any:
         if self.check_event(yaml.AliasEvent):
             node = super().compose_node(parent, index)  # the anchored node (or an error)
             self._add(self._weight.get(id(node), 1), node)
@@ -91,11 +94,11 @@ class _BoundedComposer(Composer):
         self._weight[id(node)] = self._total - before
         return node
 
-    def _add(self, weight: int, node: yaml.Node) -> None:
+    def _add(self, weight: int, node: Any) -> None:
         self._total += weight
         self._check(node)
 
-    def _check(self, node: yaml.Node) -> None:
+    def _check(self, node: Any) -> None:
         if self._total > self.max_nodes:
             raise YamlLimitError(f"more than {self.max_nodes} nodes (aliases expanded)",
                                  node.start_mark)
@@ -108,7 +111,7 @@ class _PyLoader(_BoundedComposer, yaml.SafeLoader):
 
 
 if _Parser is not None:
-    class _CLoader(_BoundedComposer, _Parser, SafeConstructor, Resolver):  # type: ignore[misc,valid-type]
+    class _CLoader(_BoundedComposer, _Parser, SafeConstructor, Resolver):  # type: ignore[misc]
         def __init__(self, stream: str) -> None:
             _Parser.__init__(self, stream)
             SafeConstructor.__init__(self)
