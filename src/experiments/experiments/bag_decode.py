@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -50,13 +51,23 @@ def decode_joint_states(raw: RawTopic, exact: bool, topic: str) -> dict[str, np.
     pos = np.full((n, 2), np.nan)
     vel = np.full((n, 2), np.nan)
     for i in range(n):
-        msg = ts.deserialize_cdr(raw.message(i), raw.msgtype)
+        msg = _deserialize(ts, raw, i, topic)
         stamps[i] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         index = _joint_index(list(msg.name), topic)
         pos[i] = _joint_values(np.asarray(msg.position), index, topic, "position")
         if len(msg.velocity):
             vel[i] = _joint_values(np.asarray(msg.velocity), index, topic, "velocity")
     return {"stamp_ns": stamps, "position": pos, "velocity": vel}
+
+
+def _deserialize(ts: Any, raw: RawTopic, i: int, topic: str) -> Any:
+    """Message ``i`` of ``raw`` deserialised by ``rosbags``; a payload that is not valid
+    CDR of its type (a sequence length past its bytes, a bad string) is a BagError."""
+    try:
+        return ts.deserialize_cdr(raw.message(i), raw.msgtype)
+    except Exception as err:  # rosbags' SerdeError, struct.error, IndexError, ValueError
+        raise BagError(f"{topic}: message {i} is not valid CDR of {raw.msgtype}:"
+                       f" {type(err).__name__}: {err}") from None
 
 
 def _joint_index(names: list[str], topic: str) -> list[int]:
@@ -94,7 +105,7 @@ def decode_arrays(raw: RawTopic, exact: bool, topic: str, width: int = 2) -> np.
     ts = typestore()
     data = np.empty((n, width))
     for i in range(n):
-        values = np.asarray(ts.deserialize_cdr(raw.message(i), raw.msgtype).data, dtype=float)
+        values = np.asarray(_deserialize(ts, raw, i, topic).data, dtype=float)
         if values.shape != (width,):
             raise BagError(f"{topic}: message {i} has {values.size} values, expected {width}")
         data[i] = values
@@ -211,7 +222,7 @@ def decode_diagnostics(raw: RawTopic, exact: bool,
     out = {k: np.full(n, np.nan) for k in keys}
     ts = typestore()
     for i in range(n):
-        msg = ts.deserialize_cdr(raw.message(i), raw.msgtype)
+        msg = _deserialize(ts, raw, i, "/diagnostics")
         if not msg.status:
             continue
         pairs = ((kv.key, kv.value) for kv in msg.status[0].values)

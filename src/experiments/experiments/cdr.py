@@ -84,14 +84,24 @@ class _Walker:
         self.pos += 4
         return value
 
+    def count(self, element_bytes: int) -> int:
+        """A sequence count, refused when ``count * element_bytes`` runs past the data."""
+        self.align(4)
+        at = self.pos
+        value = self.u32()
+        if value * element_bytes > len(self.data) - self.pos:
+            raise ValueError(f"invalid sequence length {value} at offset {at}: only"
+                             f" {len(self.data) - self.pos} bytes follow")
+        return value
+
     def string(self) -> str:
-        length = self.u32()
+        length = self.count(1)
         start = self.pos
         self.pos += length
         return bytes(self.data[start:start + max(0, length - 1)]).decode("utf-8")
 
     def float64_seq(self) -> tuple[int, int]:
-        count = self.u32()
+        count = self.count(8)
         if count:
             self.align(8)
         off = self.pos
@@ -110,7 +120,7 @@ def layout_joint_state(data: bytes) -> FixedLayout:
     w = _Walker(data)
     stamp = w.stamp()
     w.string()  # header.frame_id
-    names = tuple(w.string() for _ in range(w.u32()))
+    names = tuple(w.string() for _ in range(w.count(4)))
     arrays = {"position": w.float64_seq(), "velocity": w.float64_seq(),
               "effort": w.float64_seq()}
     if w.pos != len(data):
@@ -121,7 +131,7 @@ def layout_joint_state(data: bytes) -> FixedLayout:
 def layout_float64_multiarray(data: bytes) -> FixedLayout:
     """Layout of a serialised ``std_msgs/msg/Float64MultiArray``."""
     w = _Walker(data)
-    for _ in range(w.u32()):  # layout.dim[]: label, size, stride
+    for _ in range(w.count(12)):  # layout.dim[]: label, size, stride
         w.string()
         w.u32()
         w.u32()
