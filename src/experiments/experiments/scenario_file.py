@@ -111,7 +111,7 @@ def _yaml_document(text: str, source: str) -> object:
         return load_yaml(text)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
-        problem = getattr(err, "problem", None) or str(err)
+        problem = " ".join(str(getattr(err, "problem", None) or err).split())
         line = mark.line + 1 if mark is not None else None
         raise ScenarioError(source, "", f"not valid YAML: {problem}", line) from None
 

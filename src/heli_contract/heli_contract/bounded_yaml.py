@@ -36,7 +36,7 @@ MAX_BYTES = 4 * 1024 * 1024
 #: The deepest nesting of collections accepted.
 MAX_DEPTH = 64
 #: The most nodes a document may hold, aliases counted as what they expand to.
-MAX_NODES = 100_000
+MAX_NODES = 50_000
 
 
 class YamlLimitError(yaml.MarkedYAMLError):
