@@ -72,6 +72,13 @@ def decompress_chunk(compression: str, data: bytes | memoryview, size: int,
         import zstandard
 
         try:
+            declared = zstandard.frame_content_size(bytes(data[:18]))
+        except zstandard.ZstdError as err:
+            raise BagError(f"{where}: damaged zstd data: {err}") from None
+        if declared >= 0 and declared > size:  # -1: the frame does not say
+            raise BagError(f"{where}: its zstd frame declares {declared} bytes, more than"
+                           f" the {size} bytes it claims")
+        try:
             reader = zstandard.ZstdDecompressor().stream_reader(
                 io.BytesIO(data), read_across_frames=True)
             out = reader.read(size + 1)
