@@ -329,7 +329,7 @@ def load_parameter_file(path: str | Path) -> list[tuple[str, dict[str, Any]]]:
     try:
         doc = load_yaml(read_yaml_file(path))
     except OSError as exc:
-        raise ParameterFileError(f"cannot read parameter file {path}: {exc}") from None
+        raise ParameterFileError(f"cannot read parameter file {path}: {exc}") from exc
     except UnicodeDecodeError as exc:
         raise ParameterFileError(f"parameter file {path} is not UTF-8 text: {exc}") from None
     except yaml.YAMLError as exc:
