@@ -280,8 +280,9 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
                        f" covers [{err.covered[0]:g}, {err.covered[1]:g}] s)") from None
     if args.json is not None:
         try:
-            args.json.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n",
-                                 encoding="utf-8")
+            from heli_contract.atomic_files import write_text_atomically
+
+            write_text_atomically(args.json, json.dumps(doc, indent=1, allow_nan=False) + "\n")
         except OSError as err:
             raise CliError(f"--json {args.json}: cannot write: {err.strerror or err}") from None
     print(markdown_tables(doc))

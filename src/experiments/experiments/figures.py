@@ -122,11 +122,17 @@ def _finish(fig: Any, axes: Any, title: str, xlim: tuple[float, float]) -> Any:
 def save_figure(fig: Any, path: str | Path) -> Path:
     """Save ``fig`` as PNG at :data:`DPI` (light compression: the PNG encoder is the other
     big cost) with the :data:`VECTOR_FORMATS` beside it, and close it."""
+    from heli_contract.atomic_files import replacing
+
     path = Path(path)
-    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": 3})
-    for fmt in VECTOR_FORMATS:
-        fig.savefig(path.with_suffix(f".{fmt}"))
-    _pyplot().close(fig)
+    try:
+        with replacing(path) as tmp:  # each file whole or not there (a crash mid-save)
+            fig.savefig(tmp, format="png", dpi=DPI, pil_kwargs={"compress_level": 3})
+        for fmt in VECTOR_FORMATS:
+            with replacing(path.with_suffix(f".{fmt}")) as tmp:
+                fig.savefig(tmp, format=fmt)
+    finally:
+        _pyplot().close(fig)
     return path
 
 

@@ -38,6 +38,7 @@ from experiments.runner import build_controller, plain, run_name
 from experiments.scenario import ControllerSpec, Scenario
 from experiments.scenario_file import is_name, resolve_scenario
 from experiments.variants import table_i_variant
+from heli_contract.atomic_files import write_text_atomically
 
 __all__ = ["CONTROLLER_PACKAGES", "run_parameters", "write_metrics", "write_plan",
            "write_table_i"]
@@ -115,7 +116,7 @@ def write_plan(scenario_text: str, params_dir: Path, *, controllers: Sequence[st
         doc = run_parameters(scenario, spec, arg, mode)
         run = run_name(scenario, spec)
         path = params_dir / f"{run}.yaml"
-        path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+        write_text_atomically(path, yaml.safe_dump(doc, sort_keys=False))
         package, _, node = CONTROLLER_PACKAGES[spec.type]
         plan.append((run, package, node, path))
     return plan
@@ -126,7 +127,7 @@ def write_table_i(scenario_text: str, path: Path) -> Path:
     as a scenario file at ``path``."""
     variant = table_i_variant(resolve_scenario(scenario_text))
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(plain(variant.as_dict()), sort_keys=False), encoding="utf-8")
+    write_text_atomically(path, yaml.safe_dump(plain(variant.as_dict()), sort_keys=False))
     return path
 
 
@@ -159,7 +160,7 @@ def write_replay(bag: Path, text: str, path: Path) -> tuple[str, str, str]:
         "recorder": {"ros__parameters": {"controller_name": spec.name}},
     }
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    write_text_atomically(path, yaml.safe_dump(doc, sort_keys=False))
     return counterfactual_name(bag, spec.name), package, node
 
 
@@ -187,7 +188,7 @@ def write_metrics(out: Path, *, table2_scenario: str | None = None) -> Path:
     entries = [(bag.name, analyse_bag(bag, base=out)[1]) for bag in bags]
     doc = metrics_document(entries, table2_scenario=table2_scenario)
     path = out / "metrics.json"
-    path.write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    write_text_atomically(path, json.dumps(doc, indent=1, allow_nan=False) + "\n")
     return path
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -13,6 +12,7 @@ import yaml
 from experiments.bag import write_run_bag
 from experiments.rundata import RunData
 from experiments.runner import RunResult
+from heli_contract.atomic_files import write_text_atomically
 
 __all__ = ["CONTROLLER_NODES", "record_run", "write_bag_directory", "write_run_yaml"]
 
@@ -61,8 +61,4 @@ def write_run_yaml(bag: str | Path, doc: Mapping[str, Any], comment: str) -> Pat
     one atomically (written beside it, then renamed); the file's path."""
     text = yaml.safe_dump(dict(doc), sort_keys=False, default_flow_style=None, width=100,
                           allow_unicode=True)
-    target = Path(bag) / "run.yaml"
-    tmp = target.with_name(f".run.yaml.{os.getpid()}.tmp")
-    tmp.write_text(f"# {comment}\n" + text, encoding="utf-8")
-    os.replace(tmp, target)
-    return target
+    return write_text_atomically(Path(bag) / "run.yaml", f"# {comment}\n" + text)

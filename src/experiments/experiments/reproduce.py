@@ -242,10 +242,11 @@ def write_outputs(out: Path, doc: dict[str, Any], data: dict[str, Any], *, comma
     as the report names it, should hold no absolute path: see
     :func:`~experiments.report.portable_command`)."""
     from experiments.report import render_report
+    from heli_contract.atomic_files import write_text_atomically
 
     start = time.perf_counter()
-    (out / "metrics.json").write_text(json.dumps(doc, indent=1, allow_nan=False) + "\n",
-                                      encoding="utf-8")
+    write_text_atomically(out / "metrics.json",
+                          json.dumps(doc, indent=1, allow_nan=False) + "\n")
     t_metrics = time.perf_counter()
     drawn: list[tuple[Path, str]] = []
     if figures:
@@ -255,8 +256,8 @@ def write_outputs(out: Path, doc: dict[str, Any], data: dict[str, Any], *, comma
         drawn = make_figures(doc, data, fig_dir, jobs=jobs)
     t_figures = time.perf_counter()
     listed = [(str(p.relative_to(out)), caption) for p, caption in drawn]
-    (out / "report.md").write_text(render_report(doc, figures=listed, command=command),
-                                   encoding="utf-8")
+    write_text_atomically(out / "report.md",
+                          render_report(doc, figures=listed, command=command))
     if timings is not None:
         timings.metrics_s += t_metrics - start
         timings.figures_s = t_figures - t_metrics

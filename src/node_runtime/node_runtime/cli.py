@@ -489,9 +489,10 @@ def cmd_param_dump(cli: _Cli, args: argparse.Namespace) -> int:
                           sort_keys=True)
     if args.output_dir:
         path = os.path.join(args.output_dir, node.strip("/").replace("/", "__") + ".yaml")
+        from heli_contract.atomic_files import write_text_atomically
+
         try:
-            with open(path, "w") as fh:
-                fh.write(text)
+            write_text_atomically(path, text)
         except OSError as exc:
             return _fail(f"--output-dir {args.output_dir}: cannot write {path}: "
                          f"{exc.strerror or exc}")

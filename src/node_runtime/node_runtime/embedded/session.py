@@ -164,6 +164,6 @@ def write_session_config_file(path: str | Path, connect: list[str], *,
         for p in parents:
             node = node.setdefault(p, {})
         node[leaf] = value
-    path = Path(path)
-    path.write_text(json.dumps(doc, indent=2))
-    return path
+    from heli_contract.atomic_files import write_text_atomically
+
+    return write_text_atomically(Path(path), json.dumps(doc, indent=2))
