@@ -96,6 +96,9 @@ def read_run_bag(path: str | Path, *, exact: bool = False) -> RunData:
             raise BagError(f"{run_yaml}: not UTF-8 text: {err}") from None
         except yaml.YAMLError as err:
             raise BagError(f"{run_yaml}: not valid YAML: {' '.join(str(err).split())}") from None
+        if not isinstance(info, dict):
+            raise BagError(f"{run_yaml}: expected a mapping (scenario, controller, ...), got"
+                           f" {type(info).__name__}")
     end_ns = _end_ns(info)
     js = decode_joint_states(raws["/joint_states"], exact, "/joint_states")
     order = _first_per_stamp(js["stamp_ns"], end_ns)

@@ -14,7 +14,8 @@ wrong:
   length disagrees with its record length, with a compression other than ``""``,
   ``lz4``, ``zstd``, or whose data does not decompress to exactly ``uncompressed_size``
   (decompression stops one byte past it: a bomb costs at most the claimed size);
-- a record inside a chunk running past the chunk;
+  records inside a chunk are then bounded by the chunk's bytes in memory (the readers
+  refuse one that runs past its chunk themselves);
 - a footer, summary offset, chunk index or message index offset that is not where a
   record of the right kind starts, or a chunk index whose sizes and compression
   disagree with its chunk.
@@ -223,9 +224,8 @@ class _Walk:
         if records_len > MAX_CHUNK_BYTES + (MAX_CHUNK_BYTES >> 4):
             raise BagError(f"{where}: {records_len} bytes of compressed records, more than"
                            f" a chunk of {MAX_CHUNK_BYTES} bytes needs")
-        records = decompress_chunk(compression, self.read(data_at, records_len),
-                                   uncompressed, where)
-        _check_inner(records, where)
+        if compression != "":  # uncompressed records are read as they are, within the file
+            decompress_chunk(compression, self.read(data_at, records_len), uncompressed, where)
         return _Chunk(length, compression, records_len, uncompressed)
 
     def chunk_index(self, at: int, record: bytes) -> None:
@@ -257,16 +257,3 @@ class _Walk:
                 or uncompressed != chunk.uncompressed or compression != chunk.compression):
             raise BagError(f"{where}: its sizes or compression ({chunk_len}, {compressed},"
                            f" {uncompressed}, {compression!r}) are not its chunk's")
-
-
-def _check_inner(records: bytes, where: str) -> None:
-    """Every record inside a chunk ends inside it."""
-    pos, size = 0, len(records)
-    while pos < size:
-        if pos + _HEAD.size > size:
-            raise BagError(f"{where}: a record header cut at byte {pos} of its records")
-        opcode, length = _HEAD.unpack_from(records, pos)
-        if length > size - pos - _HEAD.size:
-            raise BagError(f"{where}: its record at byte {pos} (opcode 0x{opcode:02x}) claims"
-                           f" {length} bytes, past the end of the chunk ({size} bytes)")
-        pos += _HEAD.size + length

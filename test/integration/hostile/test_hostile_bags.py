@@ -35,6 +35,7 @@ MAGIC = b"\x89MCAP0\r\n"
 GIB = 1 << 30
 FUZZ_MCAP = 80
 FUZZ_METADATA = 80
+FUZZ_RUN_YAML = 80
 
 
 def _run(n: int = 40) -> RunData:
@@ -274,6 +275,33 @@ def test_hostile_run_yaml_is_refused(bag):
     (bag / "run.yaml").write_text(LAUGHS, encoding="utf-8")
     with pytest.raises(BagError, match=r"run\.yaml: not valid YAML: more than \d+ nodes"):
         read_run_bag(bag)
+    (bag / "run.yaml").write_text("- a list\n", encoding="utf-8")
+    with pytest.raises(BagError, match=r"run\.yaml: expected a mapping .*, got list"):
+        read_run_bag(bag)
+
+
+def test_fuzzed_run_yaml_reads_or_raises_bag_error(valid_bag, tmp_path):
+    from experiments.recording import write_run_yaml
+
+    bag = tmp_path / "bag"
+    shutil.copytree(valid_bag, bag)
+    smoke = Path(__file__).resolve().parents[3] / "src/experiments/config/scenarios/smoke.yaml"
+    import yaml
+
+    write_run_yaml(bag, {"scenario": yaml.safe_load(smoke.read_text(encoding="utf-8")),
+                         "controller": "lqr"}, "run.yaml of the fuzz")
+    original = (bag / "run.yaml").read_bytes()
+    read_run_bag(bag)
+    rng = random.Random(zlib.crc32(b"run.yaml"))
+    refused = 0
+    for case in range(FUZZ_RUN_YAML):
+        (bag / "run.yaml").write_bytes(_damage(original, rng))
+        try:
+            read_run_bag(bag)
+        except BagError as err:
+            refused += 1
+            assert "\n" not in str(err), f"case {case}: {err}"
+    assert refused > 0
 
 
 # -- CDR --------------------------------------------------------------------------------
