@@ -289,14 +289,26 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The longest metrics.json read, bytes (a reproduction's is about 100 kB).
+MAX_METRICS_BYTES = 64 * 1024 * 1024
+
+
 def _load_metrics(path: Path) -> dict[str, Any]:
-    """The metrics document at ``path``, refused (naming the file) if it is not one."""
+    """The metrics document at ``path``, refused (naming the file) if it is not one (or is
+    longer than :data:`MAX_METRICS_BYTES`, or nested too deeply to parse)."""
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
+        with open(path, "rb") as fh:
+            raw = fh.read(MAX_METRICS_BYTES + 1)
     except OSError as err:
         raise CliError(f"{path}: cannot read: {err.strerror or err}") from None
+    if len(raw) > MAX_METRICS_BYTES:
+        raise CliError(f"{path}: longer than {MAX_METRICS_BYTES} bytes; not a metrics document")
+    try:
+        doc = json.loads(raw.decode("utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise CliError(f"{path}: not valid JSON: {err}") from None
+    except RecursionError:
+        raise CliError(f"{path}: not valid JSON: nested too deeply") from None
     if not isinstance(doc, dict) or "runs" not in doc:
         raise CliError(f"{path}: not a heli-experiments metrics document (no 'runs')")
     fmt = doc.get("format")
