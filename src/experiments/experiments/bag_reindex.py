@@ -271,7 +271,13 @@ def reindex_bag(path: str | Path) -> ReindexReport:
     work = path / f".reindex-{os.getpid()}"
     shutil.rmtree(work, ignore_errors=True)
     try:
-        counts = _rebuild(records, work, file.name)
+        try:
+            counts = _rebuild(records, work, file.name)
+        except BagError as err:
+            raise BagError(f"{file}: {err}") from None
+        except Exception as err:  # a damaged schema or channel outside any chunk's CRC
+            raise BagError(f"{file}: cannot rebuild it: {type(err).__name__}: "
+                           + " ".join(str(err).split())) from None
         os.replace(work / file.name, file)
         os.replace(work / "metadata.yaml", path / "metadata.yaml")
     finally:

@@ -36,6 +36,7 @@ GIB = 1 << 30
 FUZZ_MCAP = 80
 FUZZ_METADATA = 80
 FUZZ_RUN_YAML = 80
+FUZZ_REINDEX = 40
 
 
 def _run(n: int = 40) -> RunData:
@@ -427,3 +428,35 @@ def test_fuzzed_metadata_yaml_reads_or_raises_bag_error(valid_bag, tmp_path):
             refused += 1
             assert "\n" not in str(err), f"case {case}: {err}"
     assert refused > 0
+
+
+def test_reindex_never_follows_a_path_out_of_the_bag(bag):
+    """`bag reindex` on a bag whose metadata.yaml names ../outside.mcap: the file outside
+    is left alone, the bag's own MCAP file is rebuilt and named."""
+    outside = bag.parent / "outside.mcap"
+    outside.write_bytes(b"not touched")
+    _set_files(bag, ["../outside.mcap"])
+    report = reindex_bag(bag)
+    assert outside.read_bytes() == b"not touched"
+    assert report.file == _mcap(bag) and report.messages > 0
+    assert read_run_bag(bag).stamps_ns.size == 40
+
+
+def test_fuzzed_mcap_files_reindex_or_raise_bag_error(valid_bag, tmp_path):
+    """`bag reindex` keeps what is whole of a damaged file, or refuses it: never another
+    exception, and what it writes reads (or is refused) as a bag."""
+    original = _mcap(valid_bag).read_bytes()
+    rng = random.Random(1221)
+    rebuilt = 0
+    for case in range(FUZZ_REINDEX):
+        bag = tmp_path / f"case{case}"
+        shutil.copytree(valid_bag, bag)
+        _mcap(bag).write_bytes(_damage(original, rng))
+        try:
+            reindex_bag(bag)
+            rebuilt += 1
+            read_run_bag(bag)
+        except BagError as err:
+            assert "\n" not in str(err), f"case {case}: {err}"
+        shutil.rmtree(bag)
+    assert rebuilt > 0
