@@ -103,6 +103,8 @@ def test_a_record_length_past_the_file_is_refused(bag, length):
     file.write_bytes(bytes(raw))
     _refused_everywhere(bag, rf"{file.name}: the record at byte {at} \(opcode 0x06\) claims"
                              rf" {length} bytes, past the end of the file")
+    report = reindex_bag(bag)  # the repair tool keeps what comes before it
+    assert report.problem == f"a record of {length} bytes at byte {at} is cut off"
 
 
 def test_a_summary_record_length_of_2_63_is_refused(bag):
