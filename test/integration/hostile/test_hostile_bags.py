@@ -17,6 +17,7 @@ import struct
 import subprocess
 import sys
 import zlib
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -406,9 +407,12 @@ def test_fuzzed_mcap_files_read_or_raise_bag_error(valid_bag, tmp_path):
         bag = tmp_path / f"case{case}"
         shutil.copytree(valid_bag, bag)
         _mcap(bag).write_bytes(_damage(original, rng))
-        for exact in (False, True) if case % 4 == 0 else (False,):
+        reads = [partial(read_run_bag, bag)]
+        if case % 4 == 0:  # also the exact decoder and playback's reader
+            reads += [partial(read_run_bag, bag, exact=True), partial(read_bag, bag)]
+        for read in reads:
             try:
-                read_run_bag(bag, exact=exact)
+                read()
             except BagError as err:
                 refused += 1
                 assert "\n" not in str(err), f"case {case}: {err}"
