@@ -203,10 +203,13 @@ def read_raw_topics(path: str | Path, topics: Sequence[str], *,
                     exact: bool = False) -> dict[str, RawTopic]:
     """Raw payloads of ``topics`` (those present) in the bag directory ``path``.
 
-    The fast path reads ``metadata.yaml`` and the MCAP summaries only; anything it does
-    not handle (and ``exact=True``) goes through ``rosbags``' reader. A bag whose writer
-    did not finish (no ``metadata.yaml``, an MCAP file without summary) is refused with
-    the command that makes it whole (:mod:`experiments.bag_reindex`).
+    The directory is checked first (:func:`~experiments.bag_metadata.check_bag_directory`:
+    ``metadata.yaml`` within the bounded YAML loader's limits and naming files inside the
+    directory, each MCAP file's record lengths, chunk sizes and offsets). The fast path
+    reads ``metadata.yaml`` and the MCAP summaries only; anything it does not handle (and
+    ``exact=True``) goes through ``rosbags``' reader. A bag whose writer did not finish
+    (no ``metadata.yaml``, an MCAP file without summary) is refused with the command that
+    makes it whole (:mod:`experiments.bag_reindex`).
     """
     path = Path(path)
     if path.is_dir():

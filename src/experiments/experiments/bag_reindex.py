@@ -71,7 +71,8 @@ class ReindexReport:
 
 def mcap_files(path: Path) -> list[Path]:
     """The MCAP files of the bag directory ``path``: those ``metadata.yaml`` names, or, if
-    it is missing or unreadable, every ``*.mcap`` in the directory."""
+    it is missing, unreadable, refused by the bounded YAML loader or names a file outside
+    the directory, every ``*.mcap`` in the directory (never a file outside it)."""
     from experiments.bag_metadata import bag_files, read_metadata
 
     try:

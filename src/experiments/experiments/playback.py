@@ -71,8 +71,8 @@ def read_bag(path: str | Path) -> list[BagMessage]:
     """Every message of the bag directory ``path`` in recorded order.
 
     Raises:
-        BagError: Not a bag, or one whose writer did not finish (naming the command that
-            makes it whole).
+        BagError: Not a bag, a hostile one (:func:`~experiments.bag_metadata.check_bag_directory`),
+            or one whose writer did not finish (naming the command that makes it whole).
     """
     from rosbags.rosbag2 import Reader
 
