@@ -17,7 +17,7 @@ import yaml
 from experiments.bag_common import BagError
 from heli_contract.bounded_yaml import load_yaml, read_yaml_file
 
-__all__ = ["bag_files", "check_bag_directory", "check_bag_metadata", "read_metadata"]
+__all__ = ["bag_files", "check_bag_directory", "read_metadata"]
 
 
 def read_metadata(path: Path) -> dict[str, Any]:
@@ -71,22 +71,10 @@ def bag_files(path: Path, info: dict[str, Any]) -> list[Path]:
     return out
 
 
-def check_bag_metadata(path: Path) -> None:
-    """Refuse the bag directory ``path`` if its ``metadata.yaml`` (when there is one) is
-    hostile: too large, too deep, expanding aliases, not YAML, or naming files outside the
-    directory (see :func:`bag_files`). A directory without ``metadata.yaml`` passes (the
-    readers say what is missing).
-
-    Raises:
-        BagError: As above.
-    """
-    if (path / "metadata.yaml").is_file():
-        bag_files(path, read_metadata(path))
-
-
 def check_bag_directory(path: Path) -> None:
     """Refuse the bag directory ``path`` before any reader trusts it: its
-    ``metadata.yaml`` (:func:`check_bag_metadata`) and the sizes and offsets of each of
+    ``metadata.yaml`` (:func:`read_metadata`, :func:`bag_files`; a directory without one
+    passes, the readers say what is missing) and the sizes and offsets of each of
     its MCAP files (:func:`experiments.mcap_bounds.check_mcap_file`; the files
     ``metadata.yaml`` names, else every ``*.mcap`` in it).
 
