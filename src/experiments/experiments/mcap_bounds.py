@@ -9,7 +9,9 @@ records first (headers only: opcode and length, then seek) and refuses, with a
 :class:`~experiments.bag_common.BagError` naming the file, the byte offset and what is
 wrong:
 
-- a record whose length runs past the end of the file;
+- a record whose length runs past the end of the file (in a file that ends with the
+  MCAP magic; one that does not is a file whose writer died, which every reader refuses
+  first naming ``bag reindex``, and which reindex cuts before that record);
 - a chunk whose ``uncompressed_size`` is above :data:`MAX_CHUNK_BYTES`, whose records
   length disagrees with its record length, with a compression other than ``""``,
   ``lz4``, ``zstd``, or whose data does not decompress to exactly ``uncompressed_size``
