@@ -5,6 +5,7 @@ router configuration of :mod:`node_runtime.embedded.session`, except that it lis
 ``tcp/127.0.0.1:7447`` (loopback only) unless told otherwise::
 
     zenoh_router                                  # tcp/127.0.0.1:7447
+    zenoh_router --port 7448                      # tcp/127.0.0.1:7448 (still loopback)
     zenoh_router --listen tcp/0.0.0.0:7447        # every interface
     ZENOH_ROUTER_CONFIG_URI=router.json5 zenoh_router
 
@@ -115,6 +116,9 @@ def main(argv: list[str] | None = None) -> int:
         f"(listens on {DEFAULT_ROUTER_ENDPOINT} unless configured)")
     parser.add_argument("--listen", action="append", metavar="ENDPOINT",
                         help="Zenoh endpoint to listen on (repeatable), e.g. tcp/0.0.0.0:7447")
+    parser.add_argument("--port", type=int, metavar="PORT",
+                        help="listen on the default host (loopback) at PORT instead of "
+                        f"{parse_endpoint(DEFAULT_ROUTER_ENDPOINT)[2]}")
     parser.add_argument("--config", metavar="FILE",
                         help="Zenoh router config file (same as ZENOH_ROUTER_CONFIG_URI)")
     args = sys.argv if argv is None else [PROG, *argv]
@@ -126,6 +130,15 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as exc:
             print_error(PROG, f"--listen {endpoint}: {exc}")
             return EXIT_USAGE
+    if options.port is not None:
+        if options.listen:
+            print_error(PROG, "--port and --listen: give one (--listen names the host too)")
+            return EXIT_USAGE
+        if not 0 <= options.port <= 65535:
+            print_error(PROG, f"--port {options.port}: not a port number in 0-65535")
+            return EXIT_USAGE
+        proto, host, _ = parse_endpoint(DEFAULT_ROUTER_ENDPOINT)
+        options.listen = [f"{proto}/{host}:{options.port}"]
     env = dict(os.environ)
     if options.config:
         if not os.path.isfile(options.config):

@@ -11,6 +11,8 @@ import ipaddress
 import json
 import os
 import socket
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -81,11 +83,12 @@ def _listening_inodes() -> dict[int, str]:
     return out
 
 
-def _own_socket_inodes() -> set[int]:
+def _socket_inodes(pid: str = "self") -> set[int]:
+    """Inodes of the sockets process ``pid`` holds open."""
     inodes = set()
-    for fd in os.listdir("/proc/self/fd"):
+    for fd in os.listdir(f"/proc/{pid}/fd"):
         try:
-            target = os.readlink(f"/proc/self/fd/{fd}")
+            target = os.readlink(f"/proc/{pid}/fd/{fd}")
         except OSError:
             continue
         if target.startswith("socket:["):
@@ -98,15 +101,40 @@ def test_a_real_session_with_the_default_config_listens_only_on_loopback():
     each socket this process listens on afterwards has a loopback address."""
     import zenoh
 
-    before = _own_socket_inodes()
+    before = _socket_inodes()
     session = zenoh.open(session_config(env={}, overrides={"connect/endpoints": []}))
     try:
         listening = _listening_inodes()
-        mine = {i: listening[i] for i in _own_socket_inodes() - before if i in listening}
+        mine = {i: listening[i] for i in _socket_inodes() - before if i in listening}
         assert mine, "the session listens on nothing"
         assert all(ipaddress.ip_address(a).is_loopback for a in mine.values()), mine
     finally:
         session.close()
+
+
+def test_a_real_router_given_only_a_port_listens_only_on_loopback(start_session, wait_until):
+    """`zenoh_router --port FREE`: the port changes, the host stays loopback; every socket
+    the process listens on has a loopback address."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    proc = start_session([sys.executable, "-m", "node_runtime.router", "--port", str(port)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         env=dict(os.environ, ZENOH_ROUTER_CONFIG_URI="",
+                                  ZENOH_CONFIG_OVERRIDE=""))
+    line = proc.stdout.readline()  # the ready line (or EOF if it died)
+    assert line.startswith("zenoh_router: ready") and f"127.0.0.1:{port}" in line, (
+        line + proc.stderr.read() if proc.poll() is not None else line)
+
+    def listening() -> dict[int, str]:
+        table = _listening_inodes()
+        return {i: table[i] for i in _socket_inodes(str(proc.pid)) if i in table}
+
+    wait_until(lambda: listening(), 10.0, "the router's listening socket")
+    mine = listening()
+    assert all(ipaddress.ip_address(a).is_loopback for a in mine.values()), mine
+    proc.terminate()
+    proc.wait(timeout=15)
 
 
 def _python_files() -> list[Path]:
