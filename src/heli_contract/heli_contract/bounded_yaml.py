@@ -13,7 +13,9 @@ those before building them, raising :class:`YamlLimitError`, which is a
 - collections nested deeper than ``max_depth`` (:data:`MAX_DEPTH`);
 - a document whose nodes, counted with every alias expanded to what it stands for, are
   more than ``max_nodes`` (:data:`MAX_NODES`): this bounds one collection's length and
-  alias expansion at once; aliases that stay within it are accepted.
+  alias expansion at once; aliases that stay within it are accepted;
+- an alias inside the collection it refers to (``&a [*a]``: a structure containing
+  itself, which every reader walking it would follow forever).
 
 :func:`read_yaml_file` reads a file with the size checked before its text is read.
 """
@@ -70,6 +72,7 @@ class _BoundedComposer(Composer):
         self._depth = 0
         self._weight: dict[int, int] = {}  # id(node) -> its node count, aliases expanded
         self._total = 0
+        self._open: list[str] = []  # anchors of the collections being composed
 
     def get_single_data(self) -> Any:
         node = self.get_single_node()
@@ -77,18 +80,30 @@ class _BoundedComposer(Composer):
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            if event.anchor in self._open:  # the collection it stands in: endless
+                raise YamlLimitError(f"the alias *{event.anchor} refers to a collection"
+                                     " that contains it (a recursive structure)",
+                                     event.start_mark)
             node = super().compose_node(parent, index)  # the anchored node (or an error)
             self._add(self._weight.get(id(node), 1), node)
             return node
+        anchor = None
         if self.check_event(yaml.SequenceStartEvent, yaml.MappingStartEvent):
             self._depth += 1
+            event = self.peek_event()
             if self._depth > self.max_depth:
                 raise YamlLimitError(f"nested deeper than {self.max_depth} levels",
-                                     self.peek_event().start_mark)
+                                     event.start_mark)
+            anchor = event.anchor
+            if anchor is not None:
+                self._open.append(anchor)
         before = self._total
         node = super().compose_node(parent, index)
         if isinstance(node, (yaml.SequenceNode, yaml.MappingNode)):
             self._depth -= 1
+            if anchor is not None:
+                self._open.pop()
         self._total += 1
         self._check(node)
         self._weight[id(node)] = self._total - before

@@ -34,6 +34,7 @@ HOSTILE = {
     "nesting-10k": "a: " + "[" * 10_000 + "]" * 10_000 + "\n",
     "block-nesting-10k": "a:\n  " + "- " * 10_000 + "x\n",
     "array-60k": "a: [" + "0, " * 60_000 + "0]\n",
+    "recursive-alias": "name: &a {name: *a}\n",
 }
 
 
@@ -60,7 +61,7 @@ def test_hostile_yaml_is_refused_in_one_line_naming_the_file(tmp_path, reader, k
         read(path)
     message = str(err.value)
     assert message.startswith(str(path)) and "\n" not in message
-    assert any(word in message for word in ("nodes", "nested", "nesting")), message
+    assert any(word in message for word in ("nodes", "nested", "nesting", "recursive")), message
 
 
 @pytest.mark.parametrize("reader", sorted(READERS))

@@ -48,6 +48,15 @@ def test_billion_laughs_is_refused_before_expanding():
         compose_yaml(text)
 
 
+@pytest.mark.parametrize("text", ["&a [*a]", "a: &a {b: *a}", "x: &a [1, {y: [2, *a]}]"])
+def test_a_recursive_alias_is_refused(text):
+    """safe_load builds a structure containing itself; every walk of it would not end."""
+    assert yaml.safe_load(text)  # what the loader refuses
+    with pytest.raises(YamlLimitError, match=r"the alias \*a refers to a collection that"
+                                             r" contains it"):
+        load_yaml(text)
+
+
 def test_aliases_within_the_limit_are_accepted():
     data = load_yaml(laughs(levels=3, fanout=10))  # 1000 leaves
     assert len(data["l2"]) == 10 and data["l2"][0][0] == ["lol"] * 10

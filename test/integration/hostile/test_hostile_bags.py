@@ -259,6 +259,7 @@ LAUGHS = ("l0: &l0 [" + ", ".join(["lol"] * 10) + "]\n"
     ("billion-laughs", LAUGHS + "rosbag2_bagfile_information: *l8\n", r"nodes \(aliases"),
     ("nesting-10k", "a: " + "[" * 10_000 + "]" * 10_000 + "\n", r"nest"),
     ("array", "a: [" + "0, " * 60_000 + "0]\n", r"more than \d+ nodes"),
+    ("recursive-alias", "rosbag2_bagfile_information: &a {files: *a}\n", r"recursive structure"),
 ])
 def test_hostile_metadata_yaml_is_refused(bag, kind, text, pattern):
     (bag / "metadata.yaml").write_text(text, encoding="utf-8")

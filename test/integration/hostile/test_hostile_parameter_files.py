@@ -30,6 +30,7 @@ HOSTILE = {
                     r"nest"),
     "block-nesting-10k": ("/talker:\n  ros__parameters:\n    a:\n      " + "- " * 10_000 + "1\n",
                           r"nested deeper than"),
+    "recursive-alias": ("/talker: {ros__parameters: &a {b: *a}}\n", r"recursive structure"),
     "array-60k": ("/talker:\n  ros__parameters:\n    a: [" + "1, " * 60_000 + "1]\n",
                   r"more than \d+ nodes"),
 }
