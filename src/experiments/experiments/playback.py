@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from experiments.bag_common import BagError, typestore
+from experiments.bag_metadata import check_bag_directory
 from experiments.bag_reindex import unfinished_reason
 from heli_contract.topics import (
     CLOCK,
@@ -70,14 +71,15 @@ def read_bag(path: str | Path) -> list[BagMessage]:
     """Every message of the bag directory ``path`` in recorded order.
 
     Raises:
-        BagError: Not a bag, or one whose writer did not finish (naming the command that
-            makes it whole).
+        BagError: Not a bag, a hostile one (:func:`~experiments.bag_metadata.check_bag_directory`),
+            or one whose writer did not finish (naming the command that makes it whole).
     """
     from rosbags.rosbag2 import Reader
 
     path = Path(path)
     if not path.is_dir():
         raise BagError(f"{path}: not a bag directory (no such directory)")
+    check_bag_directory(path)
     unfinished = unfinished_reason(path)
     if unfinished is not None:
         raise BagError(unfinished)
