@@ -298,7 +298,7 @@ def test_ros2z_run_finds_a_colcon_install_space_first(procs, tmp_path: Path) -> 
     env = {k: v for k, v in procs.env.items() if k != "AMENT_PREFIX_PATH"}
     build = subprocess.run(
         [str(Path(PY).with_name("colcon")), "--log-base", str(tmp_path / "log"), "build",
-         "--base-paths", str(repo / "src"), "--packages-select", "node_runtime",
+         "--base-paths", str(repo / "src"), "--packages-up-to", "node_runtime",
          "--build-base", str(tmp_path / "build"), "--install-base", str(tmp_path / "install"),
          "--event-handlers", "console_direct-"],
         cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)

@@ -85,8 +85,10 @@ def test_every_node_survives_a_restarted_router_and_the_loop_resumes(private_gra
     print(f"\nrouter restarted at ~{restarted_at / 1e9:.2f} s of sim time: late "
           f"{before['late']} -> {after['late']}, commands {before['commands']} -> "
           f"{after['commands']}, watchdog activations {after['watchdog_activations']}")
-    graph.h.wait_graph(lambda names: {"/heli_sim", "/lqr", "/scenario_node"} <= set(names),
-                       timeout=20)
+    # The scenario node may have played its 10 s to the end by now on a loaded machine;
+    # its exit status 0 below says it survived the restart.
+    graph.h.wait_graph(lambda names: {"/heli_sim", "/lqr"} <= set(names) and (
+        "/scenario_node" in names or nodes["scenario"].popen.poll() is not None), timeout=20)
     assert graph.exit_status(nodes["scenario"], 60) == 0, \
         "\n".join(nodes["scenario"].lines[-20:])
     assert all(nodes[name].popen.poll() is None for name in ("controller", "sim"))
