@@ -21,6 +21,13 @@ import pytest
 REPO_ROOT = Path(__file__).resolve().parent
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Modules marked ``slow`` run first, in collection order otherwise: on parallel
+    workers (``run-tests``) the long process tests then overlap the many short ones
+    instead of running alone at the end."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     """The repository root (the colcon workspace root)."""

@@ -8,8 +8,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 from experiments.bag_reader import read_run_bag
+
+pytestmark = pytest.mark.slow
 
 
 def test_replaying_a_bag_into_its_own_controller_reproduces_its_commands(

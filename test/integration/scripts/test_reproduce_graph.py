@@ -8,8 +8,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 from experiments.bag_reader import read_run_bag
+
+# The whole reproduction, twice (graph and in process): more than the default 300 s on a
+# loaded machine.
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(900)]
 
 
 def test_graph_and_in_process_give_the_same_bags(both_reproductions: Any) -> None:

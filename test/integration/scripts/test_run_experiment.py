@@ -9,8 +9,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pytest
 
 from experiments.bag_reader import read_run_bag
+
+pytestmark = pytest.mark.slow
 
 
 def test_smoke_through_the_graph_equals_the_in_process_run(scripts: Any, tmp_path: Path,

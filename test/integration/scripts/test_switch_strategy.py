@@ -6,8 +6,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import pytest
 import yaml
 from rosbags.rosbag2 import Reader
+
+pytestmark = pytest.mark.slow
 
 
 def test_the_switch_from_the_shell_is_in_the_bag(scripts: Any, tmp_path: Path) -> None:

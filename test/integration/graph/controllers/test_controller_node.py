@@ -20,6 +20,8 @@ from heli_contract.controller import make_controller
 from heli_contract.diagnostics import LEVEL_OK, LEVEL_WARN
 from heli_sim import HeliPlant, parameter_set
 
+pytestmark = pytest.mark.slow
+
 TS_NS = 10_000_000  # the sample stamps of Ts = 0.01 s, as the driver stamps them
 EXECUTABLES = {"epsac": ("epsac_controller", "epsac_node"),
                "lqr": ("lqr_controller", "lqr_node")}

@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import time
 
+import pytest
 import yaml
+
+pytestmark = pytest.mark.slow
 
 #: The run the faults interrupt: LQR, setpoint steps.
 SHORT_RUN = {

@@ -19,6 +19,8 @@ import pytest
 
 from heli_contract.topics import DISTURBANCE, LOOKAHEAD_QOS, SETPOINT
 
+pytestmark = pytest.mark.slow
+
 TOLERANCE = 1e-9  # rad (and rad/s for the rates)
 #: Every controller of both experiments but the one run with a process per node.
 COMPOSED = [("exp1_lqr_vs_clipping", "lqr"), ("exp1_lqr_vs_clipping", "solidary-clipping"),
