@@ -22,10 +22,15 @@ REPO_ROOT = Path(__file__).resolve().parent
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Modules marked ``slow`` run first, in collection order otherwise: on parallel
-    workers (``run-tests``) the long process tests then overlap the many short ones
-    instead of running alone at the end."""
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+    """Modules marked ``slow`` run first (those with a longer ``timeout`` mark before the
+    others), in collection order otherwise: on parallel workers (``run-tests``) the long
+    process tests then overlap the many short ones instead of running alone at the end."""
+    def key(item: pytest.Item) -> tuple[bool, float]:
+        timeout = item.get_closest_marker("timeout")
+        return (item.get_closest_marker("slow") is None,
+                -float(timeout.args[0]) if timeout and timeout.args else 0.0)
+
+    items.sort(key=key)
 
 
 @pytest.fixture(scope="session")
