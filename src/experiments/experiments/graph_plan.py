@@ -3,11 +3,11 @@ results directory's ``metrics.json`` once the runs are recorded (``scripts/``).
 
 A graph run runs one of a scenario's controllers (``docs/graph.md``). Its parameter file
 (``NODE: {ros__parameters: {...}}``, as ``--params-file`` reads it) gives each node of
-the run exactly what the in-process runner would build: the simulator the scenario's
-plant (:func:`experiments.graph_parameters.plant_parameters`, as ``heli_loop`` gives
-it), the controller node its resolved configuration (``config.as_parameters()`` of
-:func:`experiments.runner.build_controller`), the scenario and recorder nodes the
-scenario and controller names; ``mode`` for the loop's nodes. The shell scripts call::
+the run exactly what the in-process runner would build: the loop's nodes what
+:func:`experiments.graph_parameters.loop_parameters` gives them (the simulator the
+scenario's plant, the controller node its resolved configuration, the scenario node the
+scenario and controller, ``mode`` and ``use_sim_time``: what ``heli_loop`` and the graph
+tests run), and the recorder the scenario and controller names. The shell scripts call::
 
     python -m experiments.graph_plan plan SCENARIO PARAMS_DIR [--controller NAME]...
         [--mode lockstep|realtime]
@@ -33,9 +33,8 @@ from typing import Any
 import yaml
 
 from experiments.analysis import analyse_bag, metrics_document
-from experiments.graph_parameters import MODES, plant_parameters
+from experiments.graph_parameters import loop_parameters, parameter_file_text
 from experiments.runner import build_controller, plain, run_name
-from experiments.scenario import ControllerSpec, Scenario
 from experiments.scenario_file import is_name, resolve_scenario
 from experiments.variants import table_i_variant
 from heli_contract.atomic_files import write_text_atomically
@@ -54,42 +53,25 @@ class PlanError(ValueError):
     """A scenario, controller or mode a graph run cannot use (the message says why)."""
 
 
-def simulator_parameters(scenario: Scenario) -> dict[str, Any]:
-    """``heli_sim_node``'s parameters of the scenario's plant
-    (:func:`experiments.graph_parameters.plant_parameters`); a scenario that overrides
-    any plant value is refused."""
-    if scenario.plant.overrides:
-        raise PlanError(f"{scenario.source}: plant.overrides has no heli_sim_node parameter"
-                        f" (the node takes parameter_set, Ts, v_min, v_max, initial_state)")
-    return plant_parameters(scenario)
+#: The recorder node's name (``recorder_node``'s default).
+RECORDER_NODE_NAME = "recorder"
 
 
-def run_parameters(scenario: Scenario, spec: ControllerSpec, scenario_arg: str,
-                   mode: str) -> dict[str, Any]:
-    """The parameter file of one graph run: ``{node: {"ros__parameters": {...}}}`` for
-    ``heli_sim``, the controller's node, ``scenario_node`` and ``recorder`` (the recorder node).
+def run_parameters(scenario_arg: str, controller: str, mode: str) -> dict[str, dict[str, Any]]:
+    """Every node's parameters of one graph run, ``{node: {parameter: value}}``: the loop's
+    (:func:`experiments.graph_parameters.loop_parameters`: ``heli_sim``, the controller's
+    node, ``scenario_node``, as ``heli_loop`` and the graph tests run them) and the
+    recorder's (the scenario and the controller's name, for ``run.yaml``).
 
     ``scenario_arg`` is what the scenario node and recorder are given (a shipped name or
     an absolute file path).
 
     Raises:
-        PlanError / ScenarioError: A mode, plant or controller value that cannot be used.
+        ScenarioError: A mode, plant or controller value the graph cannot use.
     """
-    if mode not in MODES:
-        raise PlanError(f"mode: must be one of {', '.join(MODES)}, got {mode!r}")
-    if spec.type not in CONTROLLER_PACKAGES:
-        raise PlanError(f"controller {spec.name!r}: type {spec.type!r} has no node")
-    controller, _ = build_controller(spec, scenario)
-    params = {k: plain(v) for k, v in controller.config.as_parameters().items()}
-    node = CONTROLLER_PACKAGES[spec.type][2]
-    return {
-        "heli_sim": {"ros__parameters": {**simulator_parameters(scenario), "mode": mode}},
-        node: {"ros__parameters": {**params, "mode": mode}},
-        "scenario_node": {"ros__parameters": {"scenario": scenario_arg,
-                                              "controller": spec.name, "mode": mode}},
-        "recorder": {"ros__parameters": {"scenario": scenario_arg,
-                                              "controller_name": spec.name}},
-    }
+    nodes = loop_parameters(scenario_arg, controller, mode)
+    nodes[RECORDER_NODE_NAME] = {"scenario": scenario_arg, "controller_name": controller}
+    return nodes
 
 
 def write_plan(scenario_text: str, params_dir: Path, *, controllers: Sequence[str] = (),
@@ -113,10 +95,13 @@ def write_plan(scenario_text: str, params_dir: Path, *, controllers: Sequence[st
     for spec in scenario.controllers:
         if controllers and spec.name not in controllers:
             continue
-        doc = run_parameters(scenario, spec, arg, mode)
+        if spec.type not in CONTROLLER_PACKAGES:
+            raise PlanError(f"controller {spec.name!r}: type {spec.type!r} has no node")
         run = run_name(scenario, spec)
         path = params_dir / f"{run}.yaml"
-        write_text_atomically(path, yaml.safe_dump(doc, sort_keys=False))
+        text = parameter_file_text(run_parameters(arg, spec.name, mode),
+                                   comment=f"graph run {run} ({mode}): graph_plan plan")
+        write_text_atomically(path, text)
         package, _, node = CONTROLLER_PACKAGES[spec.type]
         plan.append((run, package, node, path))
     return plan
