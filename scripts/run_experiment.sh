@@ -4,8 +4,8 @@
 #   scripts/run_experiment.sh SCENARIO [--lockstep|--realtime] [--out DIR]
 #                             [--controller NAME]... [--no-report] [-p NODE:NAME:=VALUE]...
 #
-# For each of the scenario's controllers (or those named) in turn: starts the recorder,
-# the controller node, heli_sim_node and scenario_node in the background (each waited for
+# For each of the scenario's controllers (or those named) in turn: starts the recorder and
+# the controller node, then heli_sim_node and scenario_node, in the background (waited for
 # by discovery), plays the scenario to its end, stops everything with SIGINT and waits.
 # Then the metrics (DIR/metrics.json) and the report (DIR/report.md, DIR/figures/).
 # Bags: DIR/bags/<scenario>__<controller>/ with run.yaml; node logs: DIR/logs/<run>/.
