@@ -1,0 +1,1169 @@
+"""Fault campaign and soak of the running graph: faults injected at seeded random times
+into a real-time graph and a lockstep one, and a long real-time run watched for leaks.
+
+    .venv/bin/python benchmarks/fault_campaign.py [--seed 1] [--mode realtime|lockstep|both]
+        [--short] [--soak SECONDS] [--out DIR] [--json FILE]
+
+Every graph is real processes on loopback (a free port, a private ROS domain): a
+``zenoh_router``, ``recorder_node``, ``lqr_node``, ``heli_sim_node`` and ``scenario_node``
+started with ``ros2z run`` and the run's parameter file
+(:func:`experiments.graph_parameters.loop_parameters`), each in its own process group,
+all killed when the campaign ends however it ends. This process is a node of the graph
+too (the *probe*): it listens to ``joint_states``, ``setpoint`` and ``diagnostics`` and
+injects the faults. The scenario is LQR with a setpoint step every 5 s, long enough never
+to end during the campaign.
+
+**Faults** (each kind ``--count`` times per mode, 1 with ``--short``; node kills in turn,
+the other kinds shuffled among them, a seeded random pause of wall time before each):
+
+- ``kill_controller``, ``kill_scenario``, ``kill_recorder``: SIGKILL, then the node started
+  again (the recorder into a new bag: the killed one is reindexed afterwards);
+- ``kill_simulator``: SIGKILL of ``heli_sim_node``; a new simulator starts a new run at
+  sample 0 (docs/graph.md: a state older than the last one answered is dropped), so the
+  controller and the scenario are stopped (SIGINT) and started again with it, as an
+  operator restarts a run; the recorder records on;
+- ``stop_controller``: SIGSTOP of the controller for 3x the simulator's watchdog, SIGCONT;
+- ``restart_router``: SIGKILL of the router, started again on its port 1 s later;
+- ``malformed``: a burst on every topic a node of the graph subscribes to (found in the
+  graph's liveliness tokens): NaN, inf, wrong lengths, wrong names, wrong stamp labels
+  and oversized arrays (JointState, Float64MultiArray), and for every topic truncated,
+  garbage, empty and oversized CDR payloads;
+- ``parameter_flood``: set_parameters requests to the simulator and the controller, a
+  third valid (in range), the rest refused (wrong type, out of range, unknown name,
+  read-only); every reply must be the expected one and afterwards each node's parameters
+  must be the last valid values sent.
+
+**Survived**: within :data:`RECOVERY_LIMIT_S` s of wall time after the fault ends (the
+node started again, SIGCONT, the router started, the burst or flood sent) the loop is
+back to normal, that is, over the last :data:`WINDOW_S` s: ``joint_states`` arrive at the
+probe at 80 % of the expected rate or more (real time: 1/Ts; lockstep: 50 samples/s at
+least), so do setpoints, the simulator's latest diagnostics say ``applied_source:
+command`` and ``watchdog_active: false``, and the controller's latest diagnostics are at
+level OK; the time from the fault's end to the first such moment is its recovery time.
+A flood also needs its replies and parameters right.
+
+**Samples lost** around a fault: the on-grid ``joint_states`` stamps between the first
+one the probe saw 1 s before the fault and the first one it saw 1 s after the recovery,
+that no bag holds (every bag of the run together, the killed recorders' after reindexing).
+Target: none, except for ``kill_recorder``: at most :data:`RECORDER_PROMISE_S` s of
+samples missing before the kill (the recorder's flush interval is 0.5 s); what is
+published while no recorder runs is printed apart (``down``).
+
+**Unexpected deaths**: any process of the graph that exits without being told to.
+
+**Soak** (``--soak SECONDS``, real time only): the graph for that long, then the
+simulator's late samples, its state->command latency (p50: median of its 1024-sample
+windows, p99: the worst window's, max: over the run) and the resident memory (VmRSS) of
+every process 10 s after the start and at the end. Target: no process grows by more
+than :data:`RSS_GROWTH_LIMIT_KB` kB and :data:`RSS_GROWTH_LIMIT` of its start, no sample
+lost, no death.
+
+The exit status is 1 when a target is missed. The machine is shared: recovery times and
+latency move with its load (printed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import random
+import re
+import shutil
+import signal
+import socket
+import statistics
+import struct
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+PY = sys.executable
+TS = 0.01
+TS_NS = 10_000_000
+#: s of wall time after a fault's end within which the loop must be back to normal.
+RECOVERY_LIMIT_S = 20.0
+#: s over which "normal" is judged.
+WINDOW_S = 1.0
+#: s of samples the recorder may lose before a SIGKILL (its flush interval is 0.5 s).
+RECORDER_PROMISE_S = 1.0
+#: Soak: memory growth beyond noise, both bounds exceeded.
+RSS_GROWTH_LIMIT_KB = 10_240
+RSS_GROWTH_LIMIT = 0.10
+#: The simulator's watchdog (s, its default); a stopped controller stays stopped 3x this.
+WATCHDOG_S = 0.5
+KILL_ORDER = ("kill_controller", "kill_scenario", "kill_recorder", "kill_simulator")
+OTHER_KINDS = ("stop_controller", "restart_router", "malformed", "parameter_flood")
+KINDS = (*KILL_ORDER, *OTHER_KINDS)
+READY = {"controller": r"controller in (realtime|lockstep) mode",
+         "recorder": r"recording \d+ topics",
+         "simulator": r"sample 0 published",
+         "scenario": None}
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _load() -> str:
+    return " ".join(Path("/proc/loadavg").read_text().split()[:3])
+
+
+# -- processes -------------------------------------------------------------------------
+class Child:
+    """A child process in its own process group, its output in a log file."""
+
+    def __init__(self, name: str, args: list[str], env: dict[str, str], log: Path) -> None:
+        self.name = name
+        self.log = log
+        self._file = log.open("w")
+        self.popen = subprocess.Popen(args, env=env, stdout=self._file, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL, start_new_session=True)
+        self.started = time.monotonic()
+        self.expected_end = False
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid
+
+    def text(self) -> str:
+        return self.log.read_text(errors="replace")
+
+    def wait_line(self, pattern: str, timeout: float) -> None:
+        regex = re.compile(pattern)
+        deadline = time.monotonic() + timeout
+        while not regex.search(self.text()):
+            if self.popen.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError(f"{self.name}: {pattern!r} not seen within {timeout} s "
+                                   f"(exit {self.popen.poll()}); its log:\n{self.text()[-2000:]}")
+            time.sleep(0.05)
+
+    def signal_group(self, sig: int) -> None:
+        try:
+            os.killpg(self.pid, sig)
+        except ProcessLookupError:
+            pass
+
+    def kill(self) -> None:
+        """SIGKILL of its group, waited for."""
+        self.expected_end = True
+        self.signal_group(signal.SIGKILL)
+        self.popen.wait(10)
+        self._file.close()
+
+    def stop(self, timeout: float = 8.0) -> int | None:
+        """SIGINT (SIGCONT first, in case it is stopped), SIGKILL of the group after
+        ``timeout``; its exit status."""
+        self.expected_end = True
+        if self.popen.poll() is None:
+            self.signal_group(signal.SIGCONT)
+            self.signal_group(signal.SIGINT)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.signal_group(signal.SIGKILL)
+                self.popen.wait(10)
+        self.signal_group(signal.SIGKILL)  # anything it left in its group
+        self._file.close()
+        return self.popen.returncode
+
+    def rss_kb(self) -> int | None:
+        try:
+            for line in Path(f"/proc/{self.pid}/status").read_text().splitlines():
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+        except OSError:
+            return None
+        return None
+
+
+# -- the probe: this process's node ------------------------------------------------------
+@dataclass
+class Status:
+    wall: float
+    level: int
+    values: dict[str, str]
+
+
+class Probe:
+    """A node of this process in the graph: watches ``joint_states``, ``setpoint`` and
+    ``diagnostics`` (raw, decoded here: the probe's own bad messages reach it too) on a
+    thread of its own, publishes the bad messages and calls the parameter services."""
+
+    def __init__(self, controller: str, domain_id: int) -> None:
+        import node_runtime as rt
+        from node_runtime.embedded import Context
+
+        self.rt = rt
+        self.controller = controller
+        self.context = Context()
+        self.context.init(["fault_campaign"], domain_id=domain_id,
+                          install_signal_handlers=False)
+        self.node = rt.Node("fault_campaign", context=self.context,
+                            start_parameter_services=False)
+        self._lock = threading.Lock()
+        self.epoch = 0
+        #: (wall time, epoch, stamp ns) of every decodable joint_states received.
+        self.states: list[tuple[float, int, int]] = []
+        self.setpoint_walls: list[float] = []
+        self.sim_status: Status | None = None
+        self.controller_status: Status | None = None
+        self.sim_statuses: list[Status] = []
+        deep = rt.QoSProfile(depth=10_000, reliability=rt.ReliabilityPolicy.RELIABLE,
+                             durability=rt.DurabilityPolicy.VOLATILE)
+        from node_runtime.embedded import serialization
+        from node_runtime.msg import DiagnosticArray, JointState
+
+        self._decode = serialization.deserialize
+        self._JointState, self._DiagnosticArray = JointState, DiagnosticArray
+        self.node.create_subscription(JointState, "joint_states", self._on_state, deep,
+                                      raw=True)
+        self.node.create_subscription(JointState, "setpoint", self._on_setpoint, deep,
+                                      raw=True)
+        self.node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics,
+                                      deep, raw=True)
+        self._publishers: dict[tuple[str, str], Any] = {}
+        self._clients: dict[str, Any] = {}
+        self.executor = rt.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    # callbacks (the probe's thread) ------------------------------------------------------
+    def _on_state(self, data: bytes) -> None:
+        try:
+            msg = self._decode(self._JointState, data)
+        except Exception:
+            return
+        if list(msg.name) != ["pitch", "yaw"]:
+            return
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if ns % TS_NS:
+            return
+        with self._lock:
+            self.states.append((time.monotonic(), self.epoch, ns))
+
+    def _on_setpoint(self, data: bytes) -> None:
+        try:
+            msg = self._decode(self._JointState, data)
+        except Exception:
+            return
+        if list(msg.name) == ["pitch", "yaw"]:
+            with self._lock:
+                self.setpoint_walls.append(time.monotonic())
+
+    def _on_diagnostics(self, data: bytes) -> None:
+        try:
+            msg = self._decode(self._DiagnosticArray, data)
+        except Exception:
+            return
+        now = time.monotonic()
+        for s in msg.status:
+            if s.name not in ("heli_sim", self.controller):
+                continue
+            status = Status(now, int(s.level[0]), {kv.key: kv.value for kv in s.values})
+            with self._lock:
+                if s.name == "heli_sim":
+                    self.sim_status = status
+                    self.sim_statuses.append(status)
+                else:
+                    self.controller_status = status
+
+    # what was received (the campaign's thread) -------------------------------------------
+    def count_since(self, since: float) -> tuple[int, int]:
+        """(distinct joint_states stamps, setpoints) received since wall time ``since``."""
+        with self._lock:
+            stamps = {(e, ns) for w, e, ns in self.states[-5000:] if w >= since}
+            setpoints = sum(1 for w in self.setpoint_walls[-5000:] if w >= since)
+        return len(stamps), setpoints
+
+    def latest(self) -> tuple[Status | None, Status | None]:
+        with self._lock:
+            return self.sim_status, self.controller_status
+
+    def last_state(self) -> tuple[int, int] | None:
+        """(epoch, stamp) of the latest joint_states received."""
+        with self._lock:
+            return self.states[-1][1:] if self.states else None
+
+    def state_log(self) -> list[tuple[float, int, int]]:
+        with self._lock:
+            return list(self.states)
+
+    def new_epoch(self) -> None:
+        with self._lock:
+            self.epoch += 1
+
+    def subscribed_topics(self) -> dict[str, str]:
+        """``{topic: type}`` of every subscription of the graph but the probe's."""
+        from node_runtime.embedded.liveliness import EntityKind
+
+        return {t.topic: t.type_name for t in self.context.graph.tokens(EntityKind.SUBSCRIPTION)
+                if t.node_fqn != "/fault_campaign"}
+
+    # faults ------------------------------------------------------------------------------
+    def publisher(self, topic: str, msgtype: str) -> Any:
+        key = (topic, msgtype)
+        if key not in self._publishers:
+            qos = self.rt.QoSProfile(depth=1000, reliability=self.rt.ReliabilityPolicy.RELIABLE,
+                                     durability=self.rt.DurabilityPolicy.VOLATILE)
+            self._publishers[key] = self.node.create_publisher(self.rt.get_message(msgtype),
+                                                               topic, qos)
+        return self._publishers[key]
+
+    def client(self, fqn: str) -> Any:
+        if fqn not in self._clients:
+            self._clients[fqn] = self.node.create_client(
+                self.rt.get_service("rcl_interfaces/srv/SetParameters"),
+                f"{fqn}/set_parameters")
+        return self._clients[fqn]
+
+    def get_parameters(self, fqn: str, names: list[str], timeout: float = 5.0) -> list[Any]:
+        client = self.node.create_client(self.rt.get_service("rcl_interfaces/srv/GetParameters"),
+                                         f"{fqn}/get_parameters")
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                raise RuntimeError(f"{fqn}/get_parameters: not available")
+            request = client.srv_type.Request()
+            request.names = names
+            return [_value_of(v) for v in client.call(request, timeout_sec=timeout).values]
+        finally:
+            self.node.destroy_client(client)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(5)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def _value_of(value: Any) -> Any:
+    return {1: value.bool_value, 2: value.integer_value, 3: value.double_value,
+            4: value.string_value}.get(value.type)
+
+
+# -- malformed messages ----------------------------------------------------------------
+def _cdr(msg: Any) -> bytes:
+    from node_runtime.embedded import serialization
+
+    return serialization.serialize(msg)
+
+
+def _joint_state(position: list[float], velocity: list[float],
+                 names: list[str] | None = None) -> Any:
+    from node_runtime.msg import JointState
+
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 0, 1  # off the sample grid
+    msg.name = ["pitch", "yaw"] if names is None else names
+    msg.position = position
+    msg.velocity = velocity
+    return msg
+
+
+def _float_array(data: list[float], label: str | None = "stamp_ns=1") -> Any:
+    from node_runtime.msg import Float64MultiArray, MultiArrayDimension
+
+    msg = Float64MultiArray()
+    if label is not None:
+        msg.layout.dim = [MultiArrayDimension(label=label, size=len(data), stride=len(data))]
+    msg.data = data
+    return msg
+
+
+def bad_payloads(msgtype: str, rng: random.Random) -> list[tuple[str, bytes]]:
+    """``(what, payload)`` of one burst on a topic of ``msgtype``."""
+    import node_runtime as rt
+
+    nan, inf = math.nan, math.inf
+    typed: list[tuple[str, Any]] = []
+    if msgtype == "sensor_msgs/msg/JointState":
+        typed = [("nan", _joint_state([nan, 0.0], [0.0, 0.0])),
+                 ("inf", _joint_state([0.0, inf], [-inf, 0.0])),
+                 ("short", _joint_state([0.1], [0.0])),
+                 ("long", _joint_state([0.1, 0.2, 0.3], [0.0, 0.0, 0.0])),
+                 ("no velocity", _joint_state([0.1, 0.2], [])),
+                 ("names", _joint_state([0.1, 0.2], [0.0, 0.0], ["yaw", "pitch"])),
+                 ("one name", _joint_state([0.1, 0.2], [0.0, 0.0], ["pitch"])),
+                 ("oversized", _joint_state([0.5] * 200_000, [0.0] * 200_000))]
+    elif msgtype == "std_msgs/msg/Float64MultiArray":
+        typed = [("nan", _float_array([nan, 1.0])), ("inf", _float_array([inf, -inf])),
+                 ("short", _float_array([1.0])), ("long", _float_array([1.0, 2.0, 3.0])),
+                 ("label", _float_array([1.0, 2.0], "stamp_ns=abc")),
+                 ("negative label", _float_array([1.0, 2.0], "stamp_ns=-5")),
+                 ("huge label", _float_array([1.0, 2.0], f"stamp_ns={10**30}")),
+                 ("oversized", _float_array([1.0] * 400_000))]
+    payloads = [(what, _cdr(msg)) for what, msg in typed]
+    good = _cdr(rt.get_message(msgtype)())
+    payloads += [("empty", b""), ("header only", b"\x00\x01\x00\x00"),
+                 ("truncated", good[:max(1, len(good) // 2)]),
+                 ("garbage", bytes(rng.getrandbits(8) for _ in range(64))),
+                 ("garbage after a header",
+                  b"\x00\x01\x00\x00" + bytes(rng.getrandbits(8) for _ in range(64))),
+                 ("huge sequence length", b"\x00\x01\x00\x00" + struct.pack("<I", 0xFFFFFFF0) * 8),
+                 ("big endian header", b"\x00\x00\x00\x00" + good[4:]),
+                 ("oversized garbage", b"\x00\x01\x00\x00" + os.urandom(2_000_000))]
+    if typed:
+        payloads.append(("truncated typed", payloads[0][1][:-3]))
+    return payloads
+
+
+# -- the graph ---------------------------------------------------------------------------
+def campaign_scenario(directory: Path, duration: float) -> Path:
+    """LQR, a setpoint step every 5 s from 1 s on (pitch 0.2 rad, yaw 0.3 rad, back)."""
+    cycle = [("pitch", 0.2), ("yaw", 0.3), ("pitch", 0.0), ("yaw", 0.0)]
+    events = [{"at": 1.0 + 5.0 * i, "kind": "setpoint", "axis": cycle[i % 4][0],
+               "value": cycle[i % 4][1]} for i in range(int((duration - 1.0) // 5.0) + 1)
+              if 1.0 + 5.0 * i < duration]
+    doc = {"name": f"campaign_{duration:g}s", "duration": duration, "Ts": TS, "events": events,
+           "controllers": [{"name": "lqr", "type": "lqr"}],
+           "windows": {"full": [0.0, duration]}}
+    path = directory / f"{doc['name']}.yaml"
+    path.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    return path
+
+
+class Graph:
+    """A router and the four nodes of one run, in ``directory``."""
+
+    NODES = ("recorder", "controller", "scenario", "simulator")
+
+    def __init__(self, directory: Path, mode: str, duration: float, domain_id: int) -> None:
+        from experiments.graph_parameters import loop_parameters, parameter_file_text
+        from node_runtime.embedded.session import write_session_config_file
+
+        self.dir = directory
+        self.mode = mode
+        self.domain_id = domain_id
+        directory.mkdir(parents=True, exist_ok=True)
+        self.port = _free_port()
+        config = write_session_config_file(directory / "session.json5",
+                                           [f"tcp/127.0.0.1:{self.port}"],
+                                           listen=["tcp/127.0.0.1:0"])
+        self.env = dict(os.environ)
+        self.env.update({"ZENOH_SESSION_CONFIG_URI": str(config), "NODE_RUNTIME": "embedded",
+                         "ROS_DOMAIN_ID": str(domain_id), "ZENOH_ROUTER_CHECK_ATTEMPTS": "-1",
+                         "PYTHONUNBUFFERED": "1"})
+        for key in ("ZENOH_ROUTER_CONFIG_URI", "ZENOH_CONFIG_OVERRIDE"):
+            self.env.pop(key, None)
+        os.environ.update({k: self.env[k] for k in ("ZENOH_SESSION_CONFIG_URI", "ROS_DOMAIN_ID",
+                                                     "ZENOH_ROUTER_CHECK_ATTEMPTS")})
+        os.environ.pop("ZENOH_CONFIG_OVERRIDE", None)
+        self.scenario = campaign_scenario(directory, duration)
+        nodes = loop_parameters(str(self.scenario), "", mode)
+        self.params = directory / "loop.yaml"
+        self.params.write_text(parameter_file_text(nodes), encoding="utf-8")
+        (self.controller_name,) = (n for n in nodes if n in ("lqr", "epsac"))
+        self.procs: dict[str, Child] = {}
+        self.router: Child | None = None
+        self.finished: list[Child] = []  # every process that ended, for the deaths check
+        self.bags: list[Path] = []
+        self.killed_bags: list[Path] = []
+        self._count = 0
+
+    def _start(self, name: str, args: list[str]) -> Child:
+        self._count += 1
+        return Child(name, [PY, *args], self.env, self.dir / f"{self._count:02d}-{name}.log")
+
+    def start_router(self) -> None:
+        for _ in range(3):
+            router = self._start("router", ["-m", "node_runtime.router", "--listen",
+                                            f"tcp/127.0.0.1:{self.port}"])
+            try:
+                router.wait_line("zenoh_router: ready", 20)
+            except RuntimeError:
+                router.kill()  # e.g. the port still held by the killed one: again
+                self.finished.append(router)
+                time.sleep(0.5)
+                continue
+            self.router = router
+            return
+        raise RuntimeError("the router did not start three times")
+
+    def start(self, name: str, wait: bool = True) -> Child:
+        file = ["--ros-args", "--params-file", str(self.params)]
+        if name == "controller":
+            args = ["lqr_controller", "lqr_node", *file]
+        elif name == "simulator":
+            args = ["heli_sim", "heli_sim_node", *file]
+        elif name == "scenario":
+            args = ["experiments", "scenario_node", *file, "-p", "wait_timeout:=60.0"]
+        else:
+            bag = self.dir / f"bag-{len(self.bags):02d}"
+            self.bags.append(bag)
+            args = ["experiments", "recorder_node", *file, "-p", f"output:={bag}",
+                    "-p", f"scenario:={self.scenario}"]
+        proc = self._start(name, ["-m", "node_runtime.cli", "run", *args])
+        self.procs[name] = proc
+        pattern = READY[name]
+        if wait and pattern is not None:
+            proc.wait_line(pattern, 60)
+        return proc
+
+    def start_all(self) -> None:
+        self.start_router()
+        self.start("recorder")
+        self.start("controller")
+        self.start("scenario", wait=False)
+        self.start("simulator")
+
+    def retire(self, name: str) -> Child:
+        proc = self.procs.pop(name)
+        self.finished.append(proc)
+        return proc
+
+    def deaths(self) -> list[dict[str, Any]]:
+        """Processes that ended without being told to (each reported once)."""
+        found = []
+        for name, proc in list(self.procs.items()):
+            if proc.popen.poll() is not None and not proc.expected_end:
+                found.append({"process": name, "status": proc.popen.returncode,
+                              "log_tail": proc.text()[-1500:]})
+                proc.expected_end = True
+        router = self.router
+        if router is not None and router.popen.poll() is not None and not router.expected_end:
+            found.append({"process": "router", "status": router.popen.returncode,
+                          "log_tail": router.text()[-1500:]})
+            router.expected_end = True
+        return found
+
+    def stop_all(self) -> None:
+        """Every node but the recorder (SIGINT), then the recorder (it finishes its bag),
+        then the router."""
+        for name in ("scenario", "simulator", "controller"):
+            if name in self.procs:
+                self.procs[name].stop()
+        if "recorder" in self.procs:
+            self.procs["recorder"].stop(20)
+        if self.router is not None:
+            self.router.stop()
+
+    def kill_everything(self) -> None:
+        for proc in [*self.procs.values(), *([self.router] if self.router else [])]:
+            if proc.popen.poll() is None:
+                proc.expected_end = True
+                proc.signal_group(signal.SIGCONT)
+                proc.signal_group(signal.SIGKILL)
+                try:
+                    proc.popen.wait(5)
+                except subprocess.TimeoutExpired:
+                    pass
+
+
+# -- health --------------------------------------------------------------------------------
+def is_normal(probe: Probe, mode: str) -> tuple[bool, str]:
+    """Whether the loop is normal now (see the module docstring), and what is not."""
+    now = time.monotonic()
+    states, setpoints = probe.count_since(now - WINDOW_S)
+    rate = 0.8 * WINDOW_S / TS if mode == "realtime" else 50 * WINDOW_S
+    sim, ctl = probe.latest()
+    why = []
+    if states < rate:
+        why.append(f"{states} joint_states in {WINDOW_S:g} s")
+    if setpoints < rate:
+        why.append(f"{setpoints} setpoints in {WINDOW_S:g} s")
+    if sim is None or now - sim.wall > 0.5:
+        why.append("no recent simulator diagnostics")
+    elif sim.values.get("applied_source") != "command" or \
+            sim.values.get("watchdog_active") != "false":
+        why.append(f"simulator applying {sim.values.get('applied_source')}")
+    if ctl is None or now - ctl.wall > 0.5:
+        why.append("no recent controller diagnostics")
+    elif ctl.level != 0:
+        why.append(f"controller diagnostics level {ctl.level}")
+    return not why, "; ".join(why)
+
+
+def wait_normal(probe: Probe, mode: str, limit: float,
+                deaths: Callable[[], list[dict[str, Any]]]) -> tuple[float | None, str]:
+    """Seconds until the loop is normal (None if not within ``limit``), and the reason
+    it was not when the wait ended."""
+    start = time.monotonic()
+    why = ""
+    while time.monotonic() - start < limit:
+        ok, why = is_normal(probe, mode)
+        if ok:
+            return time.monotonic() - start, ""
+        if deaths():
+            pass  # recorded by the caller; keep waiting
+        time.sleep(0.05)
+    return None, why
+
+
+# -- faults --------------------------------------------------------------------------------
+@dataclass
+class Fault:
+    kind: str
+    mode: str
+    index: int
+    started: float = 0.0  # wall (monotonic) when injected
+    ended: float = 0.0  # when its cause was removed
+    recovery_s: float | None = None
+    survived: bool = False
+    note: str = ""
+    lost: int = 0
+    lost_before_kill: int = 0
+    lost_down: int = 0
+    details: dict[str, Any] = field(default_factory=dict)
+
+
+class Campaign:
+    def __init__(self, graph: Graph, probe: Probe, rng: random.Random) -> None:
+        self.graph = graph
+        self.probe = probe
+        self.rng = rng
+        self.deaths: list[dict[str, Any]] = []
+
+    def check_deaths(self) -> list[dict[str, Any]]:
+        found = self.graph.deaths()
+        for d in found:
+            d["mode"] = self.graph.mode
+            self.deaths.append(d)
+            print(f"  UNEXPECTED DEATH: {d['process']} (status {d['status']})", flush=True)
+        return found
+
+    def inject(self, fault: Fault) -> None:
+        getattr(self, fault.kind)(fault)
+
+    # node kills
+    def _kill_restart(self, fault: Fault, name: str) -> None:
+        fault.started = time.monotonic()
+        self.graph.procs[name].kill()
+        self.graph.retire(name)
+        if name == "recorder":
+            self.graph.killed_bags.append(self.graph.bags[-1])
+        self.graph.start(name, wait=False)
+        fault.ended = time.monotonic()
+        pattern = READY[name]
+        if pattern is not None:
+            self.graph.procs[name].wait_line(pattern, 60)
+
+    def kill_controller(self, fault: Fault) -> None:
+        self._kill_restart(fault, "controller")
+
+    def kill_scenario(self, fault: Fault) -> None:
+        self._kill_restart(fault, "scenario")
+
+    def kill_recorder(self, fault: Fault) -> None:
+        self._kill_restart(fault, "recorder")
+
+    def kill_simulator(self, fault: Fault) -> None:
+        g = self.graph
+        fault.started = time.monotonic()
+        g.procs["simulator"].kill()
+        g.retire("simulator")
+        for name in ("scenario", "controller"):
+            g.procs[name].stop()
+            g.retire(name)
+        self.probe.new_epoch()
+        g.start("controller")
+        g.start("scenario", wait=False)
+        g.start("simulator", wait=False)
+        fault.ended = time.monotonic()
+        g.procs["simulator"].wait_line(READY["simulator"], 60)
+
+    def stop_controller(self, fault: Fault) -> None:
+        proc = self.graph.procs["controller"]
+        fault.started = time.monotonic()
+        os.kill(proc.pid, signal.SIGSTOP)
+        safe = False
+        deadline = fault.started + 3 * WATCHDOG_S
+        while time.monotonic() < deadline:
+            sim, _ = self.probe.latest()
+            safe = safe or (sim is not None and sim.values.get("watchdog_active") == "true")
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGCONT)
+        fault.ended = time.monotonic()
+        fault.details["watchdog_seen"] = safe
+
+    def restart_router(self, fault: Fault) -> None:
+        g = self.graph
+        assert g.router is not None
+        fault.started = time.monotonic()
+        g.router.kill()
+        g.finished.append(g.router)
+        g.router = None
+        time.sleep(1.0)
+        g.start_router()
+        fault.ended = time.monotonic()
+
+    def malformed(self, fault: Fault) -> None:
+        topics = self.probe.subscribed_topics()
+        fault.started = time.monotonic()
+        sent: dict[str, int] = {}
+        for topic, type_name in sorted(topics.items()):
+            msgtype = _msgtype_of(type_name)
+            if msgtype is None:
+                continue
+            pub = self.probe.publisher(topic, msgtype)
+            for _ in range(2):
+                for _what, payload in bad_payloads(msgtype, self.rng):
+                    pub.publish(payload)
+                    sent[topic] = sent.get(topic, 0) + 1
+                time.sleep(0.02)
+        fault.ended = time.monotonic()
+        fault.details["messages"] = sent
+
+    def parameter_flood(self, fault: Fault, requests: int = 150) -> None:
+        rt = self.probe.rt
+        Parameter = rt.get_message("rcl_interfaces/msg/Parameter")
+        ParameterValue = rt.get_message("rcl_interfaces/msg/ParameterValue")
+
+        def param(name: str, kind: int, value: Any) -> Any:
+            v = ParameterValue(type=kind)
+            setattr(v, {2: "integer_value", 3: "double_value", 4: "string_value",
+                        1: "bool_value"}[kind], value)
+            return Parameter(name=name, value=v)
+
+        targets = {"/heli_sim": ("diagnostics_period", (0.05, 0.2), 0.1),
+                   "/" + self.graph.controller_name: ("log_throttle", (0.0, 3600.0), 5.0)}
+        plan: list[tuple[str, Any, bool]] = []  # (node, parameter, should succeed)
+        last_valid: dict[str, float] = {}
+        for i in range(requests):
+            for fqn, (name, (lo, hi), _default) in targets.items():
+                choice = i % 6 if i < requests - 1 else 0
+                if choice in (0, 3):
+                    value = round(self.rng.uniform(lo, hi), 3)
+                    plan.append((fqn, param(name, 3, value), True))
+                    last_valid[fqn] = value
+                elif choice == 1:
+                    plan.append((fqn, param(name, 4, "fast"), False))  # wrong type
+                elif choice == 2:
+                    plan.append((fqn, param(name, 3, hi * 10 + 1), False))  # out of range
+                elif choice == 4:
+                    plan.append((fqn, param(f"no_such_{i}", 3, 1.0), False))  # unknown
+                else:
+                    plan.append((fqn, param("mode", 4, "realtime"), False))  # read-only
+        fault.started = time.monotonic()
+        clients = {fqn: self.probe.client(fqn) for fqn in targets}
+        for fqn, client in clients.items():
+            if not client.wait_for_service(timeout_sec=10):
+                fault.note = f"{fqn}/set_parameters not available"
+        futures = []
+        for fqn, p, ok in plan:
+            request = clients[fqn].srv_type.Request()
+            request.parameters = [p]
+            futures.append((clients[fqn].call_async(request), ok, fqn, p.name))
+            # one node's requests are served in order; ours wait for the previous
+            # reply of their node so the last valid value is the one that sticks
+        deadline = time.monotonic() + 30
+        while not all(f.done() for f, *_ in futures) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        wrong = []
+        for f, ok, fqn, name in futures:
+            if not f.done() or f.exception() is not None:
+                wrong.append(f"{fqn} {name}: no reply")
+                continue
+            result = f.result().results[0]
+            if bool(result.successful) != ok:
+                wrong.append(f"{fqn} {name}: {'refused' if ok else 'accepted'} "
+                             f"({result.reason})")
+        fault.ended = time.monotonic()
+        # order of service: a node's requests are queued on its executor in arrival
+        # order; the value that sticks must be the last valid one sent
+        for fqn, (name, _r, _d) in targets.items():
+            try:
+                (value,) = self.probe.get_parameters(fqn, [name])
+            except (RuntimeError, TimeoutError) as err:
+                wrong.append(f"{fqn} get_parameters: {err}")
+                continue
+            if value != last_valid[fqn]:
+                wrong.append(f"{fqn} {name} is {value}, the last valid value sent was "
+                             f"{last_valid[fqn]}")
+        fault.details.update({"requests": len(plan),
+                              "valid": sum(1 for *_x, ok in plan if ok),
+                              "wrong_replies": wrong[:10], "wrong_count": len(wrong)})
+
+
+def _msgtype_of(dds_type: str) -> str | None:
+    """``pkg/msg/Name`` of a DDS type name ``pkg::msg::dds_::Name_``."""
+    m = re.fullmatch(r"(\w+)::msg::dds_::(\w+)_", dds_type)
+    return f"{m.group(1)}/msg/{m.group(2)}" if m else None
+
+
+def fault_plan(rng: random.Random, count: int) -> list[str]:
+    """The kinds in injection order: the node kills in turn, the other kinds shuffled
+    among them."""
+    others = [k for k in OTHER_KINDS for _ in range(count)]
+    rng.shuffle(others)
+    kills = [k for _ in range(count) for k in KILL_ORDER]
+    plan: list[str] = []
+    while kills or others:
+        if kills and (not others or rng.random() < len(kills) / (len(kills) + len(others))):
+            plan.append(kills.pop(0))
+        else:
+            plan.append(others.pop(0))
+    return plan
+
+
+# -- the bags ------------------------------------------------------------------------------
+def bag_stamps(bags: list[Path], killed: list[Path]) -> tuple[dict[int, set[int]], list[str]]:
+    """``{epoch: on-grid joint_states stamps}`` over the run's bags in recording order
+    (a stamp falling back by more than 1 s within a bag is a new simulator's run: the
+    next epoch), and a note per bag (reindexed, unreadable)."""
+    from mcap.reader import make_reader
+
+    from experiments.bag_reindex import reindex_bag
+    from node_runtime.embedded import serialization
+    from node_runtime.msg import JointState
+
+    epochs: dict[int, set[int]] = {}
+    epoch, last = 0, -1
+    notes = []
+    for bag in bags:
+        if bag in killed:
+            try:
+                report = reindex_bag(bag)
+                notes.append(f"{bag.name}: reindexed ({report})")
+            except Exception as err:
+                notes.append(f"{bag.name}: reindex failed: {err}")
+                continue
+        files = sorted(bag.glob("*.mcap"))
+        if not files:
+            notes.append(f"{bag.name}: no MCAP file")
+            continue
+        with files[0].open("rb") as stream:
+            reader = make_reader(stream)
+            for _schema, channel, message in reader.iter_messages(
+                    topics=["/joint_states"], log_time_order=False):
+                del channel
+                try:
+                    msg = serialization.deserialize(JointState, message.data)
+                except Exception:
+                    continue
+                if list(msg.name) != ["pitch", "yaw"] or len(msg.position) != 2:
+                    continue
+                ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                if ns % TS_NS or not all(math.isfinite(v) for v in msg.position):
+                    continue
+                if ns < last - 1_000_000_000:
+                    epoch += 1
+                last = ns
+                epochs.setdefault(epoch, set()).add(ns)
+    return epochs, notes
+
+
+def count_losses(faults: list[Fault], log: list[tuple[float, int, int]],
+                 epochs: dict[int, set[int]]) -> None:
+    """Samples lost around each fault (module docstring)."""
+    walls = [w for w, _e, _ns in log]
+    import bisect
+
+    for fault in faults:
+        end = fault.ended + (fault.recovery_s if fault.recovery_s is not None
+                             else RECOVERY_LIMIT_S) + 1.0
+        i = bisect.bisect_left(walls, fault.started - 1.0)
+        j = min(bisect.bisect_left(walls, end), len(log) - 1)
+        kill_at = bisect.bisect_left(walls, fault.started)
+        if i >= len(log):
+            continue
+        missing_before = missing_down = 0
+        # per epoch in the window: from its first stamp seen to its last
+        spans: dict[int, list[int]] = {}
+        for w, e, ns in log[i:j + 1]:
+            del w
+            spans.setdefault(e, [ns, ns])
+            spans[e][0] = min(spans[e][0], ns)
+            spans[e][1] = max(spans[e][1], ns)
+        kill_stamp = log[min(kill_at, len(log) - 1)][1:]
+        lost = 0
+        for e, (a, b) in spans.items():
+            recorded = epochs.get(e, set())
+            for ns in range(a, b + 1, TS_NS):
+                if ns not in recorded:
+                    lost += 1
+                    if (e, ns) < kill_stamp:
+                        missing_before += 1
+                    else:
+                        missing_down += 1
+        fault.lost = lost
+        if fault.kind == "kill_recorder":
+            fault.lost_before_kill, fault.lost_down = missing_before, missing_down
+
+
+# -- running a mode --------------------------------------------------------------------------
+def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
+             domain_id: int) -> dict[str, Any]:
+    count = 1 if args.short else args.count
+    plan = fault_plan(rng, count)
+    duration = 3600.0 if mode == "lockstep" else 1800.0
+    graph = Graph(out / mode, mode, duration, domain_id)
+    probe: Probe | None = None
+    faults: list[Fault] = []
+    campaign: Campaign | None = None
+    try:
+        graph.start_router()
+        probe = Probe(graph.controller_name, graph.domain_id)
+        graph.start("recorder")
+        graph.start("controller")
+        graph.start("scenario", wait=False)
+        graph.start("simulator")
+        campaign = Campaign(graph, probe, rng)
+        first, why = wait_normal(probe, mode, 30, campaign.check_deaths)
+        if first is None:
+            raise RuntimeError(f"{mode}: the loop never became normal: {why}")
+        print(f"\n{mode}: graph up (load average {_load()}); {len(plan)} faults: "
+              f"{', '.join(plan)}", flush=True)
+        pause = (0.2, 0.6) if args.short else (0.5, 3.0)
+        for index, kind in enumerate(plan):
+            time.sleep(rng.uniform(*pause))
+            fault = Fault(kind, mode, index)
+            faults.append(fault)
+            try:
+                campaign.inject(fault)
+            except RuntimeError as err:
+                fault.note = str(err).splitlines()[0]
+                fault.ended = fault.ended or time.monotonic()
+            campaign.check_deaths()
+            fault.recovery_s, why = wait_normal(probe, mode, RECOVERY_LIMIT_S,
+                                                campaign.check_deaths)
+            wrong = fault.details.get("wrong_count", 0)
+            fault.survived = fault.recovery_s is not None and not wrong and not fault.note
+            if fault.recovery_s is None:
+                fault.note = (fault.note + "; " if fault.note else "") + f"not normal: {why}"
+            if kind == "stop_controller" and not fault.details.get("watchdog_seen"):
+                fault.note += " (the watchdog was not seen expiring)"
+            shown = "-" if fault.recovery_s is None else f"{fault.recovery_s:.2f} s"
+            print(f"  {index + 1:>2} {kind:<17} {'survived' if fault.survived else 'FAILED':<9}"
+                  f" recovery {shown:<8} {fault.note}", flush=True)
+            # a dead process must not stop the campaign: start it again
+            for name in Graph.NODES:
+                proc = graph.procs.get(name)
+                if proc is not None and proc.popen.poll() is not None:
+                    graph.retire(name)
+                    graph.start(name, wait=False)
+    finally:
+        if campaign is not None:
+            campaign.check_deaths()
+        graph.stop_all()
+        graph.kill_everything()
+        log = probe.state_log() if probe is not None else []
+        if probe is not None:
+            probe.close()
+    epochs, notes = bag_stamps(graph.bags, graph.killed_bags)
+    count_losses(faults, log, epochs)
+    return {"mode": mode, "faults": [_fault_json(f) for f in faults],
+            "deaths": campaign.deaths if campaign else [], "bags": [str(b) for b in graph.bags],
+            "bag_notes": notes}
+
+
+def _fault_json(f: Fault) -> dict[str, Any]:
+    d = asdict(f)
+    d["duration_s"] = round(f.ended - f.started, 3)
+    del d["started"], d["ended"]
+    return d
+
+
+def soak(args: argparse.Namespace, out: Path, domain_id: int) -> dict[str, Any]:
+    """The real-time graph for ``args.soak`` s: late samples, latency, memory."""
+    graph = Graph(out / "soak", "realtime", args.soak + 120.0, domain_id)
+    probe: Probe | None = None
+    deaths: list[dict[str, Any]] = []
+    rss_start: dict[str, int | None] = {}
+    rss_end: dict[str, int | None] = {}
+    statuses: list[Status] = []
+    try:
+        graph.start_router()
+        probe = Probe(graph.controller_name, graph.domain_id)
+        graph.start("recorder")
+        graph.start("controller")
+        graph.start("scenario", wait=False)
+        graph.start("simulator")
+        started = time.monotonic()
+        warm = min(10.0, args.soak / 4)
+        print(f"\nsoak: {args.soak:g} s of real time (load average {_load()}); memory after "
+              f"{warm:g} s and at the end", flush=True)
+        time.sleep(warm)
+        everyone = {**graph.procs, "router": graph.router}
+        rss_start = {n: p.rss_kb() for n, p in everyone.items() if p is not None}
+        next_print = time.monotonic() + 60
+        while time.monotonic() - started < args.soak:
+            time.sleep(0.5)
+            deaths += graph.deaths()
+            if time.monotonic() > next_print:
+                next_print += 60
+                sim, _ = probe.latest()
+                print(f"  {time.monotonic() - started:5.0f} s: sample "
+                      f"{sim.values.get('sample') if sim else '?'}, late "
+                      f"{sim.values.get('late') if sim else '?'} (load average {_load()})",
+                      flush=True)
+        rss_end = {n: p.rss_kb() for n, p in everyone.items() if p is not None}
+        deaths += graph.deaths()
+        time.sleep(0.3)
+        statuses = [s for s in probe.sim_statuses if s.values.get("mode") == "realtime"]
+    finally:
+        graph.stop_all()
+        graph.kill_everything()
+        log = probe.state_log() if probe is not None else []
+        if probe is not None:
+            probe.close()
+    epochs, notes = bag_stamps(graph.bags, [])
+    recorded = epochs.get(0, set())
+    seen = sorted({ns for _w, _e, ns in log})
+    lost = sum(1 for ns in range(seen[0], seen[-1] + 1, TS_NS) if ns not in recorded) \
+        if seen else 0
+    result: dict[str, Any] = {"duration_s": args.soak, "deaths": deaths, "lost": lost,
+                              "rss_start_kb": rss_start, "rss_end_kb": rss_end,
+                              "bag_notes": notes}
+    if statuses:
+        from heli_sim.sim_loop import LATENCY_WINDOW
+
+        windows, counted = [], 0
+        for s in statuses:
+            n = int(s.values.get("latency_count", "0"))
+            if n >= counted + LATENCY_WINDOW:
+                windows.append((float(s.values["latency_p50_s"]),
+                                float(s.values["latency_p99_s"])))
+                counted = n
+        last = statuses[-1].values
+        if not windows:
+            windows.append((float(last["latency_p50_s"]), float(last["latency_p99_s"])))
+        steps, late = int(last["steps"]), int(last["late"])
+        result.update({"steps": steps, "late": late, "late_share": late / max(1, steps),
+                       "latency_p50_ms": statistics.median(w[0] for w in windows) * 1e3,
+                       "latency_p99_ms": max(w[1] for w in windows) * 1e3,
+                       "latency_max_ms": float(last["latency_max_s"]) * 1e3,
+                       "watchdog_activations": int(last["watchdog_activations"])})
+    return result
+
+
+def _rss_grew(start: int | None, end: int | None) -> bool:
+    if start is None or end is None:
+        return True
+    return end - start > RSS_GROWTH_LIMIT_KB and end - start > RSS_GROWTH_LIMIT * start
+
+
+# -- the report ------------------------------------------------------------------------------
+def report(results: dict[str, Any]) -> bool:
+    """Print the tables; whether every target is met."""
+    ok = True
+    rows: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for run in results.get("modes", []):
+        for f in run["faults"]:
+            rows.setdefault((run["mode"], f["kind"]), []).append(f)
+    if rows:
+        print(f"\n{'mode':<9}{'fault':<17}{'count':>6}{'survived':>9}{'max recovery':>13}"
+              f"{'lost':>6}  notes")
+    for (mode, kind), fs in rows.items():
+        survived = sum(f["survived"] for f in fs)
+        recoveries = [f["recovery_s"] for f in fs if f["recovery_s"] is not None]
+        worst = f"{max(recoveries):.2f} s" if recoveries else "-"
+        if kind == "kill_recorder":
+            lost = max(f["lost_before_kill"] for f in fs)
+            note = (f"before the kill max {lost}; while no recorder ran "
+                    f"{', '.join(str(f['lost_down']) for f in fs)}")
+            lost_ok = lost <= RECORDER_PROMISE_S / TS
+        else:
+            lost = max(f["lost"] for f in fs)
+            note = "; ".join(sorted({f["note"] for f in fs if f["note"]}))
+            lost_ok = lost == 0
+        ok = ok and survived == len(fs) and lost_ok
+        print(f"{mode:<9}{kind:<17}{len(fs):>6}{survived:>9}{worst:>13}{lost:>6}  {note}")
+    for run in results.get("modes", []):
+        for d in run["deaths"]:
+            ok = False
+            print(f"{run['mode']}: unexpected death of {d['process']} (status {d['status']}):\n"
+                  f"{d['log_tail']}")
+        for note in run["bag_notes"]:
+            print(f"{run['mode']}: {note}")
+    total = sum(len(fs) for fs in rows.values())
+    if rows:
+        survived = sum(f["survived"] for fs in rows.values() for f in fs)
+        deaths = sum(len(r["deaths"]) for r in results["modes"])
+        print(f"faults injected {total}, survived {survived}, unexpected deaths {deaths}")
+    s = results.get("soak")
+    if s:
+        print(f"\nsoak {s['duration_s']:g} s, real time: steps {s.get('steps')}, late "
+              f"{s.get('late')} ({100 * s.get('late_share', 0):.2f} %), latency p50 "
+              f"{s.get('latency_p50_ms', math.nan):.2f} ms, p99 "
+              f"{s.get('latency_p99_ms', math.nan):.2f} ms, max "
+              f"{s.get('latency_max_ms', math.nan):.2f} ms; samples lost {s['lost']}; "
+              f"unexpected deaths {len(s['deaths'])}")
+        print(f"{'process':<12}{'RSS start':>12}{'RSS end':>12}{'growth':>10}")
+        for name, start in s["rss_start_kb"].items():
+            end = s["rss_end_kb"].get(name)
+            grew = _rss_grew(start, end)
+            ok = ok and not grew
+            growth = "-" if start is None or end is None else f"{end - start:+d}"
+            print(f"{name:<12}{start or 0:>9} kB{end or 0:>9} kB{growth:>7} kB"
+                  f"{'  GREW' if grew else ''}")
+        ok = ok and s["lost"] == 0 and not s["deaths"] and "steps" in s
+    print(f"\ntargets: {'met' if ok else 'NOT met'} (load average {_load()})")
+    return ok
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    parser.add_argument("--mode", choices=("realtime", "lockstep", "both"), default="both")
+    parser.add_argument("--short", action="store_true",
+                        help="one fault of each kind per mode (seconds, for the tests)")
+    parser.add_argument("--count", type=int, default=3,
+                        help="faults of each kind per mode without --short (default 3)")
+    parser.add_argument("--soak", type=float, default=None, metavar="SECONDS",
+                        help="instead of faults: the real-time graph for SECONDS")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="directory for the logs and bags (kept); default: a temporary "
+                             "one, removed at the end")
+    parser.add_argument("--json", type=Path, default=None, help="write the results here")
+    args = parser.parse_args(argv)
+    if args.count < 1:
+        parser.error("--count must be at least 1")
+    if args.soak is not None and not 5 <= args.soak <= 86_400:
+        parser.error("--soak must be between 5 and 86400 s")
+    os.environ["NODE_RUNTIME"] = "embedded"
+    out = args.out if args.out is not None else Path(tempfile.mkdtemp(prefix="fault_campaign_"))
+    if args.out is not None and args.out.exists() and any(args.out.iterdir()):
+        parser.error(f"--out: {args.out} exists and is not empty")
+    out.mkdir(parents=True, exist_ok=True)
+    domain_id = 150 + os.getpid() % 80
+    rng = random.Random(args.seed)
+    results: dict[str, Any] = {"seed": args.seed, "short": args.short,
+                               "recovery_limit_s": RECOVERY_LIMIT_S,
+                               "recorder_promise_s": RECORDER_PROMISE_S, "load_start": _load()}
+    print(f"fault_campaign: seed {args.seed}; processes on loopback via a router (domain "
+          f"{domain_id}); logs and bags in {out}", flush=True)
+
+    def interrupted(signum: int, _frame: Any) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    signal.signal(signal.SIGTERM, interrupted)
+    try:
+        if args.soak is not None:
+            results["soak"] = soak(args, out, domain_id)
+        else:
+            modes = ["realtime", "lockstep"] if args.mode == "both" else [args.mode]
+            results["modes"] = [run_mode(m, args, out, rng, domain_id + i)
+                                for i, m in enumerate(modes)]
+    except KeyboardInterrupt:
+        print("fault_campaign: interrupted", file=sys.stderr)
+        return 130
+    results["load_end"] = _load()
+    ok = report(results)
+    results["targets_met"] = ok
+    if args.json is not None:
+        args.json.write_text(json.dumps(results, indent=1, default=str), encoding="utf-8")
+    if args.out is None:
+        shutil.rmtree(out, ignore_errors=True)
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
