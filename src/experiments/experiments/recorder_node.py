@@ -59,6 +59,9 @@ _RCL_TOPICS = {PARAMETER_EVENTS: "rcl_interfaces/msg/ParameterEvent",
 DEFAULT_TOPICS = [*TOPICS, PARAMETER_EVENTS, ROSOUT]
 #: A parameter read that has not answered after this long (wall time, s) is given up.
 READ_TIMEOUT = 5.0
+#: Log times a bag holds: rosbag2's are int64 ns. A message stamped beyond (a stamp label
+#: of thirty digits) is logged at the latest ``clock``, as one without a stamp.
+_MAX_LOG_NS = 2**63 - 1
 
 TABLE: tuple[ParameterInfo, ...] = (
     ParameterInfo("output", "", "bag directory to create (it must not exist); empty:"
@@ -262,6 +265,8 @@ class RecorderNode(rt.Node):
 
     def _on_message(self, conn: Any, msgtype: str, is_clock: bool, data: bytes) -> None:
         stamp = sample_stamp_ns(msgtype, data)
+        if stamp is not None and stamp > _MAX_LOG_NS:
+            stamp = None
         if is_clock and stamp is not None:
             self._clock_ns = max(self._clock_ns, stamp)
         self._writer.write(conn, self._clock_ns if stamp is None else stamp, data)

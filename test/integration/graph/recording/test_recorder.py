@@ -177,6 +177,32 @@ def test_sigkill_loses_at_most_the_last_flush_interval_and_reindex_repairs(procs
     assert metrics.returncode == 0, metrics.stderr
 
 
+def test_a_stamp_beyond_a_bags_log_time_is_logged_at_the_clock_and_recording_goes_on(
+        procs, live, tmp_path, bag_messages):
+    bag = tmp_path / "huge_stamp"
+    rec, pubs = _start(procs, live, bag, ["clock", "joint_states", "motor_voltages"])
+    sent = _publish(live, pubs, range(50))
+    huge = make_float_array(0, [1.0, 2.0])
+    huge.layout.dim[0].label = f"stamp_ns={10**30}"  # digits, but no int64 ns
+    pubs["motor_voltages"].publish(huge)
+    for topic, payloads in _publish(live, pubs, range(50, 100)).items():
+        sent[topic].extend(payloads)
+
+    def on_file() -> bool:
+        return len(_on_file(bag, tmp_path / "copy", bag_messages).get("/joint_states", [])) \
+            == 100
+
+    live.spin_until(on_file, 60, "every joint_states in the file")
+    assert rec.stop(signal.SIGINT, timeout=30) == 0
+    rec.wait_for(r"finished .*huge_stamp: \d+ messages")
+    recorded = bag_messages(bag)
+    assert [d for _, d in recorded["/joint_states"]] == sent["/joint_states"]
+    voltages = recorded["/motor_voltages"]
+    assert len(voltages) == 101
+    (logged,) = [t for t, d in voltages if d == serialize(huge)]
+    assert logged == 49 * TS_NS  # the latest clock when it came
+
+
 def _run_yaml(bag: Path) -> dict[str, Any]:
     try:
         return yaml.safe_load((bag / "run.yaml").read_text()) or {}
