@@ -39,12 +39,14 @@ back to normal, that is, over the last :data:`WINDOW_S` s: ``joint_states`` arri
 probe at 80 % of the expected rate or more (real time: 1/Ts; lockstep: 50 samples/s at
 least), so do setpoints, the simulator's latest diagnostics say ``applied_source:
 command`` and ``watchdog_active: false``, and the controller's latest diagnostics are at
-level OK; the time from the fault's end to the first such moment is its recovery time.
+level OK; the time from the fault's end to the start of the first such window is its
+recovery time.
 A flood also needs its replies and parameters right.
 
 **Samples lost** around a fault: the on-grid ``joint_states`` stamps between the first
-one the probe saw 1 s before the fault and the first one it saw 1 s after the recovery,
-that no bag holds (every bag of the run together, the killed recorders' after reindexing).
+one the probe saw 3 s before the fault (or at the end of the previous fault's window)
+and the last one it saw 1 s after the recovery (or 1.5 s before the next fault), that
+no bag holds (every bag of the run together, the killed recorders' after reindexing).
 Target: none, except for ``kill_recorder``: at most :data:`RECORDER_PROMISE_S` s of
 samples missing before the kill (the recorder's flush interval is 0.5 s); what is
 published while no recorder runs is printed apart (``down``).
@@ -80,7 +82,6 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -568,10 +569,14 @@ class Graph:
 
 
 # -- health --------------------------------------------------------------------------------
-def is_normal(probe: Probe, mode: str) -> tuple[bool, str]:
-    """Whether the loop is normal now (see the module docstring), and what is not."""
+def is_normal(probe: Probe, mode: str, since: float) -> tuple[bool, str]:
+    """Whether the loop has been normal over the last :data:`WINDOW_S` s, a window that
+    starts at ``since`` or later (see the module docstring), and what is not."""
     now = time.monotonic()
-    states, setpoints = probe.count_since(now - WINDOW_S)
+    start = now - WINDOW_S
+    if start < since:
+        return False, "the window has not passed yet"
+    states, setpoints = probe.count_since(start)
     rate = 0.8 * WINDOW_S / TS if mode == "realtime" else 50 * WINDOW_S
     sim, ctl = probe.latest()
     why = []
@@ -579,30 +584,26 @@ def is_normal(probe: Probe, mode: str) -> tuple[bool, str]:
         why.append(f"{states} joint_states in {WINDOW_S:g} s")
     if setpoints < rate:
         why.append(f"{setpoints} setpoints in {WINDOW_S:g} s")
-    if sim is None or now - sim.wall > 0.5:
+    if sim is None or sim.wall < start or now - sim.wall > 0.5:
         why.append("no recent simulator diagnostics")
     elif sim.values.get("applied_source") != "command" or \
             sim.values.get("watchdog_active") != "false":
         why.append(f"simulator applying {sim.values.get('applied_source')}")
-    if ctl is None or now - ctl.wall > 0.5:
+    if ctl is None or ctl.wall < start or now - ctl.wall > 0.5:
         why.append("no recent controller diagnostics")
     elif ctl.level != 0:
         why.append(f"controller diagnostics level {ctl.level}")
     return not why, "; ".join(why)
 
 
-def wait_normal(probe: Probe, mode: str, limit: float,
-                deaths: Callable[[], list[dict[str, Any]]]) -> tuple[float | None, str]:
-    """Seconds until the loop is normal (None if not within ``limit``), and the reason
-    it was not when the wait ended."""
-    start = time.monotonic()
+def wait_normal(probe: Probe, mode: str, since: float, limit: float) -> tuple[float | None, str]:
+    """Seconds from ``since`` to the start of the first normal window (None if there is
+    none within ``limit`` s), and what was not normal when the wait ended."""
     why = ""
-    while time.monotonic() - start < limit:
-        ok, why = is_normal(probe, mode)
+    while time.monotonic() - WINDOW_S - since < limit:
+        ok, why = is_normal(probe, mode, since)
         if ok:
-            return time.monotonic() - start, ""
-        if deaths():
-            pass  # recorded by the caller; keep waiting
+            return max(0.0, time.monotonic() - WINDOW_S - since), ""
         time.sleep(0.05)
     return None, why
 
@@ -732,12 +733,13 @@ class Campaign:
                         1: "bool_value"}[kind], value)
             return Parameter(name=name, value=v)
 
-        targets = {"/heli_sim": ("diagnostics_period", (0.05, 0.2), 0.1),
-                   "/" + self.graph.controller_name: ("log_throttle", (0.0, 3600.0), 5.0)}
+        # (parameter, valid values sent: within its range, which excludes -1.0)
+        targets = {"/heli_sim": ("diagnostics_period", (0.05, 0.2)),
+                   "/" + self.graph.controller_name: ("log_throttle", (0.0, 3600.0))}
         plan: list[tuple[str, Any, bool]] = []  # (node, parameter, should succeed)
         last_valid: dict[str, float] = {}
         for i in range(requests):
-            for fqn, (name, (lo, hi), _default) in targets.items():
+            for fqn, (name, (lo, hi)) in targets.items():
                 choice = i % 6 if i < requests - 1 else 0
                 if choice in (0, 3):
                     value = round(self.rng.uniform(lo, hi), 3)
@@ -746,7 +748,7 @@ class Campaign:
                 elif choice == 1:
                     plan.append((fqn, param(name, 4, "fast"), False))  # wrong type
                 elif choice == 2:
-                    plan.append((fqn, param(name, 3, hi * 10 + 1), False))  # out of range
+                    plan.append((fqn, param(name, 3, -1.0), False))  # out of range
                 elif choice == 4:
                     plan.append((fqn, param(f"no_such_{i}", 3, 1.0), False))  # unknown
                 else:
@@ -778,7 +780,7 @@ class Campaign:
         fault.ended = time.monotonic()
         # order of service: a node's requests are queued on its executor in arrival
         # order; the value that sticks must be the last valid one sent
-        for fqn, (name, _r, _d) in targets.items():
+        for fqn, (name, _range) in targets.items():
             try:
                 (value,) = self.probe.get_parameters(fqn, [name])
             except (RuntimeError, TimeoutError) as err:
@@ -866,10 +868,15 @@ def count_losses(faults: list[Fault], log: list[tuple[float, int, int]],
     walls = [w for w, _e, _ns in log]
     import bisect
 
-    for fault in faults:
+    previous_end = -math.inf
+    for n, fault in enumerate(faults):
         end = fault.ended + (fault.recovery_s if fault.recovery_s is not None
-                             else RECOVERY_LIMIT_S) + 1.0
-        i = bisect.bisect_left(walls, fault.started - 1.0)
+                             else RECOVERY_LIMIT_S) + WINDOW_S + 1.0
+        if n + 1 < len(faults):  # the next fault counts its own (a killed recorder's
+            end = min(end, faults[n + 1].started - 1.5)  # unflushed last second too)
+        begin = max(fault.started - 3.0, previous_end)
+        previous_end = end
+        i = bisect.bisect_left(walls, begin)
         j = min(bisect.bisect_left(walls, end), len(log) - 1)
         kill_at = bisect.bisect_left(walls, fault.started)
         if i >= len(log):
@@ -916,7 +923,7 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
         graph.start("scenario", wait=False)
         graph.start("simulator")
         campaign = Campaign(graph, probe, rng)
-        first, why = wait_normal(probe, mode, 30, campaign.check_deaths)
+        first, why = wait_normal(probe, mode, time.monotonic(), 30)
         if first is None:
             raise RuntimeError(f"{mode}: the loop never became normal: {why}")
         print(f"\n{mode}: graph up (load average {_load()}); {len(plan)} faults: "
@@ -932,8 +939,7 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
                 fault.note = str(err).splitlines()[0]
                 fault.ended = fault.ended or time.monotonic()
             campaign.check_deaths()
-            fault.recovery_s, why = wait_normal(probe, mode, RECOVERY_LIMIT_S,
-                                                campaign.check_deaths)
+            fault.recovery_s, why = wait_normal(probe, mode, fault.ended, RECOVERY_LIMIT_S)
             wrong = fault.details.get("wrong_count", 0)
             fault.survived = fault.recovery_s is not None and not wrong and not fault.note
             if fault.recovery_s is None:
