@@ -7,11 +7,11 @@ into a real-time graph and a lockstep one, and a long real-time run watched for 
 Every graph is real processes on loopback (a free port, a private ROS domain): a
 ``zenoh_router``, ``recorder_node``, ``lqr_node``, ``heli_sim_node`` and ``scenario_node``
 started with ``ros2z run`` and the run's parameter file
-(:func:`experiments.graph_parameters.loop_parameters`), each in its own process group,
-all killed when the campaign ends however it ends. This process is a node of the graph
-too (the *probe*): it listens to ``joint_states``, ``setpoint`` and ``diagnostics`` and
-injects the faults. The scenario is LQR with a setpoint step every 5 s, long enough never
-to end during the campaign.
+(:func:`experiments.graph_parameters.loop_parameters`), all killed when the campaign ends
+however it ends (stopped in order, and the kernel's parent-death signal besides). This
+process is a node of the graph too (the *probe*): it listens to ``joint_states``,
+``setpoint`` and ``diagnostics`` and injects the faults. The scenario is LQR with a
+setpoint step every 5 s, long enough never to end during the campaign.
 
 **Faults** (each kind ``--count`` times per mode, 1 with ``--short``; node kills in turn,
 the other kinds shuffled among them, a seeded random pause of wall time before each):
@@ -122,15 +122,24 @@ def _load() -> str:
 
 
 # -- processes -------------------------------------------------------------------------
+#: Run before a child's own command line (``python -c _DIE_WITH_PARENT -m ...``): the
+#: kernel sends it SIGKILL when the campaign ends, however it ends (PR_SET_PDEATHSIG,
+#: kept across the ``execv``), so no node outlives it.
+_DIE_WITH_PARENT = ("import ctypes, os, sys; ctypes.CDLL(None).prctl(1, 9); "
+                    "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])")
+
+
 class Child:
-    """A child process in its own process group, its output in a log file."""
+    """A child process (in the campaign's process group: a test's or a terminal's signal
+    to the group reaches it too), its output in a log file."""
 
     def __init__(self, name: str, args: list[str], env: dict[str, str], log: Path) -> None:
         self.name = name
         self.log = log
         self._file = log.open("w")
-        self.popen = subprocess.Popen(args, env=env, stdout=self._file, stderr=subprocess.STDOUT,
-                                      stdin=subprocess.DEVNULL, start_new_session=True)
+        self.popen = subprocess.Popen([PY, "-c", _DIE_WITH_PARENT, *args], env=env,
+                                      stdout=self._file, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL)
         self.started = time.monotonic()
         self.expected_end = False
 
@@ -150,32 +159,32 @@ class Child:
                                    f"(exit {self.popen.poll()}); its log:\n{self.text()[-2000:]}")
             time.sleep(0.05)
 
-    def signal_group(self, sig: int) -> None:
-        try:
-            os.killpg(self.pid, sig)
-        except ProcessLookupError:
-            pass
+    def signal(self, sig: int) -> None:
+        if self.popen.poll() is None:
+            try:
+                os.kill(self.pid, sig)
+            except ProcessLookupError:
+                pass
 
     def kill(self) -> None:
-        """SIGKILL of its group, waited for."""
+        """SIGKILL, waited for."""
         self.expected_end = True
-        self.signal_group(signal.SIGKILL)
+        self.signal(signal.SIGKILL)
         self.popen.wait(10)
         self._file.close()
 
     def stop(self, timeout: float = 8.0) -> int | None:
-        """SIGINT (SIGCONT first, in case it is stopped), SIGKILL of the group after
-        ``timeout``; its exit status."""
+        """SIGINT (SIGCONT first, in case it is stopped), SIGKILL after ``timeout``; its
+        exit status."""
         self.expected_end = True
         if self.popen.poll() is None:
-            self.signal_group(signal.SIGCONT)
-            self.signal_group(signal.SIGINT)
+            self.signal(signal.SIGCONT)
+            self.signal(signal.SIGINT)
             try:
                 self.popen.wait(timeout)
             except subprocess.TimeoutExpired:
-                self.signal_group(signal.SIGKILL)
+                self.signal(signal.SIGKILL)
                 self.popen.wait(10)
-        self.signal_group(signal.SIGKILL)  # anything it left in its group
         self._file.close()
         return self.popen.returncode
 
@@ -481,7 +490,7 @@ class Graph:
 
     def _start(self, name: str, args: list[str]) -> Child:
         self._count += 1
-        return Child(name, [PY, *args], self.env, self.dir / f"{self._count:02d}-{name}.log")
+        return Child(name, args, self.env, self.dir / f"{self._count:02d}-{name}.log")
 
     def start_router(self) -> None:
         for _ in range(3):
@@ -560,8 +569,8 @@ class Graph:
         for proc in [*self.procs.values(), *([self.router] if self.router else [])]:
             if proc.popen.poll() is None:
                 proc.expected_end = True
-                proc.signal_group(signal.SIGCONT)
-                proc.signal_group(signal.SIGKILL)
+                proc.signal(signal.SIGCONT)
+                proc.signal(signal.SIGKILL)
                 try:
                     proc.popen.wait(5)
                 except subprocess.TimeoutExpired:

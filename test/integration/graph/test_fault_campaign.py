@@ -1,0 +1,65 @@
+"""The fault campaign's short mode (``benchmarks/fault_campaign.py --short``) as a real
+subprocess: a real-time graph of real processes on loopback, one fault of every kind
+injected (node kills and restarts, a stopped controller, a restarted router, malformed
+messages on every subscribed topic, a parameter flood). From its JSON: every fault
+survived, no process died unexpectedly, no sample lost beyond the recorder's one-second
+promise, and every kind was injected. Recovery times are printed, not asserted."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+#: Every fault kind the campaign injects.
+KINDS = ("kill_controller", "kill_scenario", "kill_recorder", "kill_simulator",
+         "stop_controller", "restart_router", "malformed", "parameter_flood")
+
+
+def test_the_short_campaign_survives_every_fault_kind(repo_root: Path, tmp_path: Path,
+                                                     start_session: Any) -> None:
+    results = tmp_path / "results.json"
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("ZENOH_", "ROS_DOMAIN_ID"))}
+    proc = start_session([sys.executable, str(repo_root / "benchmarks" / "fault_campaign.py"),
+                          "--short", "--mode", "realtime", "--seed", "7",
+                          "--out", str(tmp_path / "out"), "--json", str(results)],
+                         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        output, _ = proc.communicate(timeout=240)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGTERM)  # the campaign stops its graph
+        output, _ = proc.communicate(timeout=30)
+        raise AssertionError(f"the campaign did not end within 240 s:\n{output}") from None
+    print(output)
+    assert results.exists(), output
+    data = json.loads(results.read_text())
+    (run,) = data["modes"]
+    faults = run["faults"]
+    injected = Counter(f["kind"] for f in faults)
+    assert set(injected) == set(KINDS) and min(injected.values()) > 0, injected
+    failed = [(f["kind"], f["note"]) for f in faults if not f["survived"]]
+    assert not failed, output
+    assert all(f["recovery_s"] is not None and f["recovery_s"] <= data["recovery_limit_s"]
+               for f in faults)
+    assert run["deaths"] == [], output
+    promise = round(data["recorder_promise_s"] / 0.01)  # samples of 10 ms
+    for f in faults:
+        if f["kind"] == "kill_recorder":
+            assert f["lost_before_kill"] <= promise, f
+        else:
+            assert f["lost"] == 0, f
+    flood = next(f for f in faults if f["kind"] == "parameter_flood")
+    assert flood["details"]["wrong_count"] == 0 and flood["details"]["valid"] > 0, flood
+    burst = next(f for f in faults if f["kind"] == "malformed")
+    topics = set(burst["details"]["messages"])
+    assert {"/joint_states", "/setpoint", "/motor_voltages", "/disturbance",
+            "/clock"} <= topics, topics
+    stopped = next(f for f in faults if f["kind"] == "stop_controller")
+    assert stopped["details"]["watchdog_seen"], stopped  # stopped longer than the watchdog
+    assert data["targets_met"] and proc.returncode == 0, output
