@@ -35,18 +35,20 @@ the other kinds shuffled among them, a seeded random pause of wall time before e
 
 **Survived**: within :data:`RECOVERY_LIMIT_S` s of wall time after the fault ends (the
 node started again, SIGCONT, the router started, the burst or flood sent) the loop is
-back to normal, that is, over the last :data:`WINDOW_S` s: ``joint_states`` arrive at the
-probe at 80 % of the expected rate or more (real time: 1/Ts; lockstep: 50 samples/s at
-least), so do setpoints, the simulator's latest diagnostics say ``applied_source:
-command`` and ``watchdog_active: false``, and the controller's latest diagnostics are at
-level OK; the time from the fault's end to the start of the first such window is its
-recovery time.
+back to normal, that is, over a window of :data:`WINDOW_S` s starting after the fault's
+end: ``joint_states`` arrive at the probe at 80 % of the expected rate or more (real
+time: 1/Ts; lockstep: 50 samples/s at least), so do setpoints; every simulator
+diagnostics message of the window has the watchdog inactive and no safe voltages
+applied, and its ``commands`` counter grew by at least half its ``steps`` (the
+controller answers the states; in real time a late answer counts: lateness is load, and
+the soak measures it); the controller's latest diagnostics are at level OK. The time
+from the fault's end to the start of the first such window is its recovery time.
 A flood also needs its replies and parameters right.
 
 **Samples lost** around a fault: the on-grid ``joint_states`` stamps between the first
 one the probe saw 3 s before the fault (or at the end of the previous fault's window)
-and the last one it saw 1 s after the recovery (or 1.5 s before the next fault), that
-no bag holds (every bag of the run together, the killed recorders' after reindexing).
+and the last one it saw 1 s after the recovery (or 1.5 s before the next fault; for a
+killed recorder, at least up to the first stamp of the new bag), that no bag holds (every bag of the run together, the killed recorders' after reindexing).
 Target: none, except for ``kill_recorder``: at most :data:`RECORDER_PROMISE_S` s of
 samples missing before the kill (the recorder's flush interval is 0.5 s); what is
 published while no recorder runs is printed apart (``down``).
@@ -306,6 +308,10 @@ class Probe:
     def latest(self) -> tuple[Status | None, Status | None]:
         with self._lock:
             return self.sim_status, self.controller_status
+
+    def sim_statuses_since(self, since: float) -> list[Status]:
+        with self._lock:
+            return [s for s in self.sim_statuses[-200:] if s.wall >= since]
 
     def last_state(self) -> tuple[int, int] | None:
         """(epoch, stamp) of the latest joint_states received."""
@@ -587,17 +593,24 @@ def is_normal(probe: Probe, mode: str, since: float) -> tuple[bool, str]:
         return False, "the window has not passed yet"
     states, setpoints = probe.count_since(start)
     rate = 0.8 * WINDOW_S / TS if mode == "realtime" else 50 * WINDOW_S
-    sim, ctl = probe.latest()
+    _sim, ctl = probe.latest()
+    sims = probe.sim_statuses_since(start)
     why = []
     if states < rate:
         why.append(f"{states} joint_states in {WINDOW_S:g} s")
     if setpoints < rate:
         why.append(f"{setpoints} setpoints in {WINDOW_S:g} s")
-    if sim is None or sim.wall < start or now - sim.wall > 0.5:
+    if len(sims) < 2 or now - sims[-1].wall > 0.5:
         why.append("no recent simulator diagnostics")
-    elif sim.values.get("applied_source") != "command" or \
-            sim.values.get("watchdog_active") != "false":
-        why.append(f"simulator applying {sim.values.get('applied_source')}")
+    else:
+        def grew(key: str) -> int:
+            return int(sims[-1].values.get(key, "0")) - int(sims[0].values.get(key, "0"))
+
+        if any(x.values.get("watchdog_active") != "false" or
+               x.values.get("applied_source") == "safe" for x in sims):
+            why.append("simulator applying the safe voltages")
+        elif grew("commands") < 0.5 * grew("steps") or grew("steps") <= 0:
+            why.append(f"{grew('commands')} commands for {grew('steps')} steps")
     if ctl is None or ctl.wall < start or now - ctl.wall > 0.5:
         why.append("no recent controller diagnostics")
     elif ctl.level != 0:
@@ -661,6 +674,8 @@ class Campaign:
             self.graph.killed_bags.append(self.graph.bags[-1])
         self.graph.start(name, wait=False)
         fault.ended = time.monotonic()
+        if name == "recorder":
+            fault.details["new_bag"] = self.graph.bags[-1].name
         pattern = READY[name]
         if pattern is not None:
             self.graph.procs[name].wait_line(pattern, 60)
@@ -825,10 +840,12 @@ def fault_plan(rng: random.Random, count: int) -> list[str]:
 
 
 # -- the bags ------------------------------------------------------------------------------
-def bag_stamps(bags: list[Path], killed: list[Path]) -> tuple[dict[int, set[int]], list[str]]:
+def bag_stamps(bags: list[Path], killed: list[Path]
+               ) -> tuple[dict[int, set[int]], dict[str, tuple[int, int]], list[str]]:
     """``{epoch: on-grid joint_states stamps}`` over the run's bags in recording order
     (a stamp falling back by more than 1 s within a bag is a new simulator's run: the
-    next epoch), and a note per bag (reindexed, unreadable)."""
+    next epoch), ``{bag name: (epoch, stamp) of its first}``, and a note per bag
+    (reindexed, unreadable)."""
     from mcap.reader import make_reader
 
     from experiments.bag_reindex import reindex_bag
@@ -836,6 +853,7 @@ def bag_stamps(bags: list[Path], killed: list[Path]) -> tuple[dict[int, set[int]
     from node_runtime.msg import JointState
 
     epochs: dict[int, set[int]] = {}
+    firsts: dict[str, tuple[int, int]] = {}
     epoch, last = 0, -1
     notes = []
     for bag in bags:
@@ -868,14 +886,17 @@ def bag_stamps(bags: list[Path], killed: list[Path]) -> tuple[dict[int, set[int]
                     epoch += 1
                 last = ns
                 epochs.setdefault(epoch, set()).add(ns)
-    return epochs, notes
+                firsts.setdefault(bag.name, (epoch, ns))
+    return epochs, firsts, notes
 
 
 def count_losses(faults: list[Fault], log: list[tuple[float, int, int]],
-                 epochs: dict[int, set[int]]) -> None:
+                 epochs: dict[int, set[int]], firsts: dict[str, tuple[int, int]]) -> None:
     """Samples lost around each fault (module docstring)."""
     walls = [w for w, _e, _ns in log]
     import bisect
+
+    seen_at = {(e, ns): w for w, e, ns in reversed(log)}
 
     previous_end = -math.inf
     for n, fault in enumerate(faults):
@@ -884,6 +905,9 @@ def count_losses(faults: list[Fault], log: list[tuple[float, int, int]],
         if n + 1 < len(faults):  # the next fault counts its own (a killed recorder's
             end = min(end, faults[n + 1].started - 1.5)  # unflushed last second too)
         begin = max(fault.started - 3.0, previous_end)
+        new_bag = fault.details.get("new_bag")
+        if new_bag in firsts and firsts[new_bag] in seen_at:  # until the new bag's first
+            end = max(end, seen_at[firsts[new_bag]] + 0.5)
         previous_end = end
         i = bisect.bisect_left(walls, begin)
         j = min(bisect.bisect_left(walls, end), len(log) - 1)
@@ -972,8 +996,8 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
         log = probe.state_log() if probe is not None else []
         if probe is not None:
             probe.close()
-    epochs, notes = bag_stamps(graph.bags, graph.killed_bags)
-    count_losses(faults, log, epochs)
+    epochs, firsts, notes = bag_stamps(graph.bags, graph.killed_bags)
+    count_losses(faults, log, epochs, firsts)
     return {"mode": mode, "faults": [_fault_json(f) for f in faults],
             "deaths": campaign.deaths if campaign else [], "bags": [str(b) for b in graph.bags],
             "bag_notes": notes}
@@ -1029,7 +1053,7 @@ def soak(args: argparse.Namespace, out: Path, domain_id: int) -> dict[str, Any]:
         log = probe.state_log() if probe is not None else []
         if probe is not None:
             probe.close()
-    epochs, notes = bag_stamps(graph.bags, [])
+    epochs, _firsts, notes = bag_stamps(graph.bags, [])
     recorded = epochs.get(0, set())
     seen = sorted({ns for _w, _e, ns in log})
     lost = sum(1 for ns in range(seen[0], seen[-1] + 1, TS_NS) if ns not in recorded) \
