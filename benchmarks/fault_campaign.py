@@ -48,10 +48,11 @@ A flood also needs its replies and parameters right.
 **Samples lost** around a fault: the on-grid ``joint_states`` stamps between the first
 one the probe saw 3 s before the fault (or at the end of the previous fault's window)
 and the last one it saw 1 s after the recovery (or 1.5 s before the next fault; for a
-killed recorder, at least up to the first stamp of the new bag), that no bag holds (every bag of the run together, the killed recorders' after reindexing).
-Target: none, except for ``kill_recorder``: at most :data:`RECORDER_PROMISE_S` s of
-samples missing before the kill (the recorder's flush interval is 0.5 s); what is
-published while no recorder runs is printed apart (``down``).
+killed recorder, at least up to the first stamp of the new bag), that no bag holds
+(every bag of the run together, the killed recorders' after reindexing). Target: none,
+except for ``kill_recorder``: at most :data:`RECORDER_PROMISE_S` s of samples missing
+before the kill (the recorder's flush interval is 0.5 s); what is published while no
+recorder runs is printed apart (``down``).
 
 **Unexpected deaths**: any process of the graph that exits without being told to.
 
