@@ -145,6 +145,7 @@ class Child:
                                       stdin=subprocess.DEVNULL)
         self.started = time.monotonic()
         self.expected_end = False
+        self._interrupted = False
 
     @property
     def pid(self) -> int:
@@ -176,18 +177,22 @@ class Child:
         self.popen.wait(10)
         self._file.close()
 
-    def stop(self, timeout: float = 8.0) -> int | None:
-        """SIGINT (SIGCONT first, in case it is stopped), SIGKILL after ``timeout``; its
-        exit status."""
+    def interrupt(self) -> None:
+        """SIGCONT (in case it is stopped) and SIGINT, once."""
         self.expected_end = True
-        if self.popen.poll() is None:
+        if not self._interrupted:
+            self._interrupted = True
             self.signal(signal.SIGCONT)
             self.signal(signal.SIGINT)
-            try:
-                self.popen.wait(timeout)
-            except subprocess.TimeoutExpired:
-                self.signal(signal.SIGKILL)
-                self.popen.wait(10)
+
+    def stop(self, timeout: float = 8.0) -> int | None:
+        """:meth:`interrupt`, SIGKILL after ``timeout``; its exit status."""
+        self.interrupt()
+        try:
+            self.popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.signal(signal.SIGKILL)
+            self.popen.wait(10)
         self._file.close()
         return self.popen.returncode
 
@@ -534,12 +539,14 @@ class Graph:
             proc.wait_line(pattern, 60)
         return proc
 
-    def start_all(self) -> None:
-        self.start_router()
-        self.start("recorder")
-        self.start("controller")
-        self.start("scenario", wait=False)
-        self.start("simulator")
+    def start_nodes(self, names: tuple[str, ...] = NODES) -> None:
+        """Start ``names`` at once, then wait until each says it is ready."""
+        for name in names:
+            self.start(name, wait=False)
+        for name in names:
+            pattern = READY[name]
+            if pattern is not None:
+                self.procs[name].wait_line(pattern, 60)
 
     def retire(self, name: str) -> Child:
         proc = self.procs.pop(name)
@@ -562,11 +569,13 @@ class Graph:
         return found
 
     def stop_all(self) -> None:
-        """Every node but the recorder (SIGINT), then the recorder (it finishes its bag),
-        then the router."""
-        for name in ("scenario", "simulator", "controller"):
-            if name in self.procs:
-                self.procs[name].stop()
+        """Every node but the recorder (SIGINT, all at once), then the recorder (it
+        finishes its bag), then the router."""
+        loop = [self.procs[n] for n in ("scenario", "simulator", "controller") if n in self.procs]
+        for proc in loop:
+            proc.interrupt()
+        for proc in loop:
+            proc.stop()
         if "recorder" in self.procs:
             self.procs["recorder"].stop(20)
         if self.router is not None:
@@ -696,14 +705,16 @@ class Campaign:
         g.procs["simulator"].kill()
         g.retire("simulator")
         for name in ("scenario", "controller"):
+            g.procs[name].interrupt()
+        for name in ("scenario", "controller"):
             g.procs[name].stop()
             g.retire(name)
         self.probe.new_epoch()
-        g.start("controller")
-        g.start("scenario", wait=False)
-        g.start("simulator", wait=False)
+        for name in ("controller", "scenario", "simulator"):
+            g.start(name, wait=False)
         fault.ended = time.monotonic()
-        g.procs["simulator"].wait_line(READY["simulator"], 60)
+        for name in ("controller", "simulator"):
+            g.procs[name].wait_line(READY[name], 60)
 
     def stop_controller(self, fault: Fault) -> None:
         proc = self.graph.procs["controller"]
@@ -952,10 +963,7 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
     try:
         graph.start_router()
         probe = Probe(graph.controller_name, graph.domain_id)
-        graph.start("recorder")
-        graph.start("controller")
-        graph.start("scenario", wait=False)
-        graph.start("simulator")
+        graph.start_nodes()
         campaign = Campaign(graph, probe, rng)
         first, why = wait_normal(probe, mode, time.monotonic(), 30)
         if first is None:
@@ -1022,10 +1030,7 @@ def soak(args: argparse.Namespace, out: Path, domain_id: int) -> dict[str, Any]:
     try:
         graph.start_router()
         probe = Probe(graph.controller_name, graph.domain_id)
-        graph.start("recorder")
-        graph.start("controller")
-        graph.start("scenario", wait=False)
-        graph.start("simulator")
+        graph.start_nodes()
         started = time.monotonic()
         warm = min(10.0, args.soak / 4)
         print(f"\nsoak: {args.soak:g} s of real time (load average {_load()}); memory after "
