@@ -45,14 +45,16 @@ the soak measures it); the controller's latest diagnostics are at level OK. The 
 from the fault's end to the start of the first such window is its recovery time.
 A flood also needs its replies and parameters right.
 
-**Samples lost** around a fault: the on-grid ``joint_states`` stamps between the first
-one the probe saw 3 s before the fault (or at the end of the previous fault's window)
-and the last one it saw 1 s after the recovery (or 1.5 s before the next fault; for a
-killed recorder, at least up to the first stamp of the new bag), that no bag holds
-(every bag of the run together, the killed recorders' after reindexing). Target: none,
-except for ``kill_recorder``: at most :data:`RECORDER_PROMISE_S` s of samples missing
-before the kill (the recorder's flush interval is 0.5 s); what is published while no
-recorder runs is printed apart (``down``).
+**Samples lost** around a fault: the on-grid ``joint_states`` stamps that no bag holds
+(every bag of the run together, the killed recorders' after reindexing), in runs of
+consecutive stamps; a run counts for the fault whose window holds its first stamp (as
+the probe saw it). A fault's window runs from 3 s before it (or the end of the previous
+fault's window) to 1 s after its recovery (or 1.5 s before the next fault; for a killed
+recorder, at least up to the new bag's first sample). Target: none, except for
+``kill_recorder``: the first sample missing before the kill was published at most
+:data:`RECORDER_PROMISE_S` s of wall time before it (the recorder's flush interval is
+0.5 s; in lockstep a second holds more than 100 samples); what is published while no
+recorder runs is printed apart. Runs outside every window are printed too.
 
 **Unexpected deaths**: any process of the graph that exits without being told to.
 
@@ -872,7 +874,9 @@ def bag_stamps(bags: list[Path], killed: list[Path]
         if bag in killed:
             try:
                 report = reindex_bag(bag)
-                notes.append(f"{bag.name}: reindexed ({report})")
+                notes.append(f"{bag.name} (its recorder killed): reindexed, "
+                             f"{report.messages} messages, kept {report.kept_bytes} of "
+                             f"{report.file_bytes} bytes")
             except Exception as err:
                 notes.append(f"{bag.name}: reindex failed: {err}")
                 continue
@@ -902,14 +906,40 @@ def bag_stamps(bags: list[Path], killed: list[Path]
     return epochs, firsts, notes
 
 
+def gap_runs(log: list[tuple[float, int, int]], epochs: dict[int, set[int]]
+             ) -> list[tuple[int, int, int]]:
+    """``(epoch, first stamp ns, samples)`` of every run of consecutive on-grid stamps
+    that no bag holds, between the first and the last stamp the probe saw of each epoch."""
+    spans: dict[int, list[int]] = {}
+    for _w, e, ns in log:
+        span = spans.setdefault(e, [ns, ns])
+        span[0], span[1] = min(span[0], ns), max(span[1], ns)
+    runs: list[tuple[int, int, int]] = []
+    for e, (a, b) in sorted(spans.items()):
+        recorded = epochs.get(e, set())
+        start, length = -1, 0
+        for ns in range(a, b + 1, TS_NS):
+            if ns in recorded:
+                if length:
+                    runs.append((e, start, length))
+                start, length = -1, 0
+            else:
+                start, length = (ns, length + 1) if not length else (start, length + 1)
+        if length:
+            runs.append((e, start, length))
+    return runs
+
+
 def count_losses(faults: list[Fault], log: list[tuple[float, int, int]],
-                 epochs: dict[int, set[int]], firsts: dict[str, tuple[int, int]]) -> None:
-    """Samples lost around each fault (module docstring)."""
-    walls = [w for w, _e, _ns in log]
+                 epochs: dict[int, set[int]], firsts: dict[str, tuple[int, int]]) -> int:
+    """Samples lost around each fault (module docstring): each run of missing stamps
+    counts for the fault whose window holds its first stamp. Returns the samples lost
+    outside every fault's window (start-up, the end)."""
     import bisect
 
+    walls = [w for w, _e, _ns in log]
     seen_at = {(e, ns): w for w, e, ns in reversed(log)}
-
+    windows: list[tuple[float, float]] = []
     previous_end = -math.inf
     for n, fault in enumerate(faults):
         end = fault.ended + (fault.recovery_s if fault.recovery_s is not None
@@ -921,33 +951,30 @@ def count_losses(faults: list[Fault], log: list[tuple[float, int, int]],
         if new_bag in firsts and firsts[new_bag] in seen_at:  # until the new bag's first
             end = max(end, seen_at[firsts[new_bag]] + 0.5)
         previous_end = end
-        i = bisect.bisect_left(walls, begin)
-        j = min(bisect.bisect_left(walls, end), len(log) - 1)
-        kill_at = bisect.bisect_left(walls, fault.started)
-        if i >= len(log):
+        windows.append((begin, end))
+    outside = 0
+    for e, first, length in gap_runs(log, epochs):
+        wall = seen_at.get((e, first))
+        if wall is None:  # not seen by the probe either: the last one seen before it
+            earlier = [w for w, e2, ns in log if e2 == e and ns < first]
+            wall = earlier[-1] if earlier else -math.inf
+        owner = next((n for n, (a, b) in enumerate(windows) if a <= wall <= b), None)
+        if owner is None:
+            outside += length
             continue
-        missing_before = missing_down = 0
-        # per epoch in the window: from its first stamp seen to its last
-        spans: dict[int, list[int]] = {}
-        for w, e, ns in log[i:j + 1]:
-            del w
-            spans.setdefault(e, [ns, ns])
-            spans[e][0] = min(spans[e][0], ns)
-            spans[e][1] = max(spans[e][1], ns)
-        kill_stamp = log[min(kill_at, len(log) - 1)][1:]
-        lost = 0
-        for e, (a, b) in spans.items():
-            recorded = epochs.get(e, set())
-            for ns in range(a, b + 1, TS_NS):
-                if ns not in recorded:
-                    lost += 1
-                    if (e, ns) < kill_stamp:
-                        missing_before += 1
-                    else:
-                        missing_down += 1
-        fault.lost = lost
+        fault = faults[owner]
+        fault.lost += length
         if fault.kind == "kill_recorder":
-            fault.lost_before_kill, fault.lost_down = missing_before, missing_down
+            k = bisect.bisect_left(walls, fault.started)
+            kill_stamp = log[min(k, len(log) - 1)][1:]
+            before = sum(1 for j in range(length) if (e, first + j * TS_NS) < kill_stamp)
+            fault.lost_before_kill += before
+            fault.lost_down += length - before
+            if before:  # wall time from the first sample lost to the kill
+                fault.details["lost_before_kill_s"] = max(
+                    fault.details.get("lost_before_kill_s", 0.0),
+                    round(fault.started - wall, 3))
+    return outside
 
 
 # -- running a mode --------------------------------------------------------------------------
@@ -1006,8 +1033,10 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
         if probe is not None:
             probe.close()
     epochs, firsts, notes = bag_stamps(graph.bags, graph.killed_bags)
-    count_losses(faults, log, epochs, firsts)
+    outside = count_losses(faults, log, epochs, firsts)
+    (graph.dir / "probe_joint_states.json").write_text(json.dumps(log), encoding="utf-8")
     return {"mode": mode, "faults": [_fault_json(f) for f in faults],
+            "lost_outside_faults": outside,
             "deaths": campaign.deaths if campaign else [], "bags": [str(b) for b in graph.bags],
             "bag_notes": notes}
 
@@ -1112,9 +1141,10 @@ def report(results: dict[str, Any]) -> bool:
         worst = f"{max(recoveries):.2f} s" if recoveries else "-"
         if kind == "kill_recorder":
             lost = max(f["lost_before_kill"] for f in fs)
-            note = (f"before the kill max {lost}; while no recorder ran "
-                    f"{', '.join(str(f['lost_down']) for f in fs)}")
-            lost_ok = lost <= RECORDER_PROMISE_S / TS
+            span = max(f["details"].get("lost_before_kill_s", 0.0) for f in fs)
+            note = (f"before the kill max {lost} ({span:.2f} s of wall time); while no "
+                    f"recorder ran {', '.join(str(f['lost_down']) for f in fs)}")
+            lost_ok = span <= RECORDER_PROMISE_S
         else:
             lost = max(f["lost"] for f in fs)
             note = "; ".join(sorted({f["note"] for f in fs if f["note"]}))
@@ -1128,6 +1158,8 @@ def report(results: dict[str, Any]) -> bool:
                   f"{d['log_tail']}")
         for note in run["bag_notes"]:
             print(f"{run['mode']}: {note}")
+        print(f"{run['mode']}: samples lost outside every fault's window (start-up, end): "
+              f"{run['lost_outside_faults']}")
     total = sum(len(fs) for fs in rows.values())
     if rows:
         survived = sum(f["survived"] for fs in rows.values() for f in fs)

@@ -48,10 +48,9 @@ def test_the_short_campaign_survives_every_fault_kind(repo_root: Path, tmp_path:
     assert all(f["recovery_s"] is not None and f["recovery_s"] <= data["recovery_limit_s"]
                for f in faults)
     assert run["deaths"] == [], output
-    promise = round(data["recorder_promise_s"] / 0.01)  # samples of 10 ms
     for f in faults:
-        if f["kind"] == "kill_recorder":
-            assert f["lost_before_kill"] <= promise, f
+        if f["kind"] == "kill_recorder":  # the recorder's promise, in wall time
+            assert f["details"].get("lost_before_kill_s", 0.0) <= data["recorder_promise_s"], f
         else:
             assert f["lost"] == 0, f
     flood = next(f for f in faults if f["kind"] == "parameter_flood")
