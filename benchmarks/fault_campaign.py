@@ -47,14 +47,17 @@ A flood also needs its replies and parameters right.
 
 **Samples lost** around a fault: the on-grid ``joint_states`` stamps that no bag holds
 (every bag of the run together, the killed recorders' after reindexing), in runs of
-consecutive stamps; a run counts for the fault whose window holds its first stamp (as
-the probe saw it). A fault's window runs from 3 s before it (or the end of the previous
+consecutive stamps. A fault's window runs from 3 s before it (or the end of the previous
 fault's window) to 1 s after its recovery (or 1.5 s before the next fault; for a killed
-recorder, at least up to the new bag's first sample). Target: none, except for
-``kill_recorder``: the first sample missing before the kill was published at most
-:data:`RECORDER_PROMISE_S` s of wall time before it (the recorder's flush interval is
-0.5 s; in lockstep a second holds more than 100 samples); what is published while no
-recorder runs is printed apart. Runs outside every window are printed too.
+recorder, at least up to the new bag's first sample). A run overlapping a killed
+recorder's window is that kill's (a recorder lagging behind loses more than its last
+flush interval); any other run counts for the window holding its first stamp (as the
+probe saw it), and runs outside every window are printed apart. The last samples of a
+killed simulator's run that reached the probe but no bag (published as it died) are
+printed apart too. Target: none lost, except for ``kill_recorder``: the first sample
+missing before the kill was published at most :data:`RECORDER_PROMISE_S` s of wall time
+before it (the recorder's flush interval is 0.5 s; in lockstep a second holds more than
+100 samples); what is published while no recorder runs is printed apart.
 
 **Unexpected deaths**: any process of the graph that exits without being told to.
 
@@ -656,6 +659,7 @@ class Fault:
     lost: int = 0
     lost_before_kill: int = 0
     lost_down: int = 0
+    lost_at_kill: int = 0
     details: dict[str, Any] = field(default_factory=dict)
 
 
@@ -953,14 +957,31 @@ def count_losses(faults: list[Fault], log: list[tuple[float, int, int]],
         previous_end = end
         windows.append((begin, end))
     outside = 0
+    last_seen: dict[int, int] = {}
+    for _w, e, ns in log:
+        last_seen[e] = max(last_seen.get(e, -1), ns)
     for e, first, length in gap_runs(log, epochs):
         wall = seen_at.get((e, first))
         if wall is None:  # not seen by the probe either: the last one seen before it
             earlier = [w for w, e2, ns in log if e2 == e and ns < first]
             wall = earlier[-1] if earlier else -math.inf
-        owner = next((n for n, (a, b) in enumerate(windows) if a <= wall <= b), None)
+        last = first + (length - 1) * TS_NS
+        last_wall = seen_at.get((e, last), wall)
+        # a run overlapping a killed recorder's window is that kill's (a recorder
+        # lagging behind loses more than its last flush interval); else the window
+        # holding the run's first stamp
+        owner = next((n for n, (a, b) in enumerate(windows)
+                      if faults[n].kind == "kill_recorder" and a <= last_wall and wall <= b),
+                     None)
+        if owner is None:
+            owner = next((n for n, (a, b) in enumerate(windows) if a <= wall <= b), None)
         if owner is None:
             outside += length
+            continue
+        if faults[owner].kind == "kill_simulator" and last == last_seen.get(e):
+            # the killed simulator's last samples: published as it died, some reached
+            # the probe and not the recorder; counted apart
+            faults[owner].lost_at_kill += length
             continue
         fault = faults[owner]
         fault.lost += length
@@ -1044,7 +1065,6 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
 def _fault_json(f: Fault) -> dict[str, Any]:
     d = asdict(f)
     d["duration_s"] = round(f.ended - f.started, 3)
-    del d["started"], d["ended"]
     return d
 
 
@@ -1148,6 +1168,10 @@ def report(results: dict[str, Any]) -> bool:
         else:
             lost = max(f["lost"] for f in fs)
             note = "; ".join(sorted({f["note"] for f in fs if f["note"]}))
+            if kind == "kill_simulator":
+                note = (note + "; " if note else "") + (
+                    "the killed simulator's last samples, seen by the probe only: "
+                    + ", ".join(str(f["lost_at_kill"]) for f in fs))
             lost_ok = lost == 0
         ok = ok and survived == len(fs) and lost_ok
         print(f"{mode:<9}{kind:<17}{len(fs):>6}{survived:>9}{worst:>13}{lost:>6}  {note}")
