@@ -544,11 +544,20 @@ class Graph:
             proc.wait_line(pattern, 60)
         return proc
 
-    def start_nodes(self, names: tuple[str, ...] = NODES) -> None:
-        """Start ``names`` at once, then wait until each says it is ready."""
-        for name in names:
+    def start_nodes(self, probe: Probe) -> None:
+        """The recorder first, until its ``joint_states`` subscription is in the graph
+        (so that it records from sample 0), then the other nodes at once; each waited
+        for until it says it is ready."""
+        self.start("recorder")
+        deadline = time.monotonic() + 30
+        while "/joint_states" not in probe.subscribed_topics():
+            if time.monotonic() > deadline:
+                raise RuntimeError("the recorder's subscriptions did not appear in 30 s")
+            time.sleep(0.05)
+        rest = [n for n in self.NODES if n != "recorder"]
+        for name in rest:
             self.start(name, wait=False)
-        for name in names:
+        for name in rest:
             pattern = READY[name]
             if pattern is not None:
                 self.procs[name].wait_line(pattern, 60)
@@ -1011,7 +1020,7 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
     try:
         graph.start_router()
         probe = Probe(graph.controller_name, graph.domain_id)
-        graph.start_nodes()
+        graph.start_nodes(probe)
         campaign = Campaign(graph, probe, rng)
         first, why = wait_normal(probe, mode, time.monotonic(), 30)
         if first is None:
@@ -1079,7 +1088,7 @@ def soak(args: argparse.Namespace, out: Path, domain_id: int) -> dict[str, Any]:
     try:
         graph.start_router()
         probe = Probe(graph.controller_name, graph.domain_id)
-        graph.start_nodes()
+        graph.start_nodes(probe)
         started = time.monotonic()
         warm = min(10.0, args.soak / 4)
         print(f"\nsoak: {args.soak:g} s of real time (load average {_load()}); memory after "
