@@ -16,6 +16,10 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+import pytest
+
+pytestmark = pytest.mark.slow
+
 #: Every fault kind the campaign injects.
 KINDS = ("kill_controller", "kill_scenario", "kill_recorder", "kill_simulator",
          "stop_controller", "restart_router", "malformed", "parameter_flood")
