@@ -5,8 +5,8 @@
 #
 # Both experiments (exp1_lqr_vs_clipping, exp2_constrained) and exp2 on the Table I plant
 # (the extra `heli-experiments reproduce` runs too), every controller, each scenario by
-# scripts/run_experiment.sh in lockstep on a router and domain of its own (N scenarios at
-# a time, default 2); then DIR/metrics.json (Table II: exp2_constrained), DIR/report.md
+# scripts/run_experiment.sh in lockstep on a router and domain of its own (N at a time,
+# default 3: all at once); then DIR/metrics.json (Table II: exp2_constrained), DIR/report.md
 # and DIR/figures/. The outputs are built beside DIR and replace DIR's bags/, figures/,
 # metrics.json and report.md only when everything succeeded.
 set -euo pipefail
@@ -14,7 +14,7 @@ PROG=reproduce_paper.sh
 # shellcheck source=scripts/graph_lib.sh
 . "$(dirname "${BASH_SOURCE[0]}")/graph_lib.sh"
 
-out=out/reproduction jobs=${HELI_JOBS:-2}
+out=out/reproduction jobs=${HELI_JOBS:-3}
 while [ "$#" -gt 0 ]; do
   case "$1" in
     --out) [ "$#" -ge 2 ] || die "--out needs a directory"; out=$2; shift 2 ;;
