@@ -40,8 +40,9 @@ ros_run() {  # PACKAGE EXECUTABLE ARGS...
 ros_node_list() {
   if [ "$HELI_USE_ROS2" = 1 ]; then ros2 node list; else "$PY" -m node_runtime.cli --timeout 1 node list; fi
 }
-ros_param_set() {  # NODE NAME VALUE
-  if [ "$HELI_USE_ROS2" = 1 ]; then ros2 param set "$@"; else "$PY" -m node_runtime.cli param set "$@"; fi
+ros_param_set() {  # NODE NAME VALUE (ros2z: the node's service may take a loaded machine
+  # more than the default 3 s to discover)
+  if [ "$HELI_USE_ROS2" = 1 ]; then ros2 param set "$@"; else "$PY" -m node_runtime.cli --timeout 10 param set "$@"; fi
 }
 ros_clock_sec() {  # the whole seconds of the sim time on clock (one message)
   local out
