@@ -96,6 +96,9 @@ from typing import Any
 
 import yaml
 
+from heli_contract.topics import JOINT_NAMES
+from heli_nodes.messages import stamp_ns
+
 PY = sys.executable
 TS = 0.01
 TS_NS = 10_000_000
@@ -274,9 +277,9 @@ class Probe:
             msg = self._decode(self._JointState, data)
         except Exception:
             return
-        if list(msg.name) != ["pitch", "yaw"]:
+        if tuple(msg.name) != JOINT_NAMES:
             return
-        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        ns = stamp_ns(msg.header.stamp)
         if ns % TS_NS:
             return
         with self._lock:
@@ -287,7 +290,7 @@ class Probe:
             msg = self._decode(self._JointState, data)
         except Exception:
             return
-        if list(msg.name) == ["pitch", "yaw"]:
+        if tuple(msg.name) == JOINT_NAMES:
             with self._lock:
                 self.setpoint_walls.append(time.monotonic())
 
@@ -906,9 +909,9 @@ def bag_stamps(bags: list[Path], killed: list[Path]
                     msg = serialization.deserialize(JointState, message.data)
                 except Exception:
                     continue
-                if list(msg.name) != ["pitch", "yaw"] or len(msg.position) != 2:
+                if tuple(msg.name) != JOINT_NAMES or len(msg.position) != 2:
                     continue
-                ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                ns = stamp_ns(msg.header.stamp)
                 if ns % TS_NS or not all(math.isfinite(v) for v in msg.position):
                     continue
                 if ns < last - 1_000_000_000:

@@ -298,15 +298,7 @@ def test_fuzzed_run_yaml_reads_or_raises_bag_error(valid_bag, tmp_path):
     original = (bag / "run.yaml").read_bytes()
     read_run_bag(bag)
     rng = random.Random(zlib.crc32(b"run.yaml"))
-    refused = 0
-    for case in range(FUZZ_RUN_YAML):
-        (bag / "run.yaml").write_bytes(_damage(original, rng))
-        try:
-            read_run_bag(bag)
-        except BagError as err:
-            refused += 1
-            assert "\n" not in str(err), f"case {case}: {err}"
-    assert refused > 0
+    assert _fuzz_file_in_place(bag, "run.yaml", original, rng, FUZZ_RUN_YAML) > 0
 
 
 # -- CDR --------------------------------------------------------------------------------
@@ -400,6 +392,21 @@ def _damage(data: bytes, rng: random.Random) -> bytes:
     return bytes(buf)
 
 
+def _fuzz_file_in_place(bag: Path, name: str, original: bytes, rng: random.Random,
+                        cases: int) -> int:
+    """Write ``cases`` damaged copies of ``original`` to ``bag / name`` in turn, reading the
+    bag after each: it reads or raises a one-line ``BagError``. Returns the refusals."""
+    refused = 0
+    for case in range(cases):
+        (bag / name).write_bytes(_damage(original, rng))
+        try:
+            read_run_bag(bag)
+        except BagError as err:
+            refused += 1
+            assert "\n" not in str(err), f"case {case}: {err}"
+    return refused
+
+
 def test_fuzzed_mcap_files_read_or_raise_bag_error(valid_bag, tmp_path):
     original = _mcap(valid_bag).read_bytes()
     rng = random.Random(20261221)
@@ -426,15 +433,7 @@ def test_fuzzed_metadata_yaml_reads_or_raises_bag_error(valid_bag, tmp_path):
     rng = random.Random(zlib.crc32(b"metadata"))
     bag = tmp_path / "bag"
     shutil.copytree(valid_bag, bag)
-    refused = 0
-    for case in range(FUZZ_METADATA):
-        (bag / "metadata.yaml").write_bytes(_damage(original, rng))
-        try:
-            read_run_bag(bag)
-        except BagError as err:
-            refused += 1
-            assert "\n" not in str(err), f"case {case}: {err}"
-    assert refused > 0
+    assert _fuzz_file_in_place(bag, "metadata.yaml", original, rng, FUZZ_METADATA) > 0
 
 
 def test_reindex_never_follows_a_path_out_of_the_bag(bag):
