@@ -90,6 +90,7 @@ import sys
 import tempfile
 import threading
 import time
+import traceback
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -253,12 +254,14 @@ class Probe:
 
         self._decode = serialization.deserialize
         self._JointState, self._DiagnosticArray = JointState, DiagnosticArray
-        self.node.create_subscription(JointState, "joint_states", self._on_state, deep,
-                                      raw=True)
-        self.node.create_subscription(JointState, "setpoint", self._on_setpoint, deep,
-                                      raw=True)
-        self.node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics,
-                                      deep, raw=True)
+        self._subscriptions = {
+            "joint_states": self.node.create_subscription(
+                JointState, "joint_states", self._on_state, deep, raw=True),
+            "setpoint": self.node.create_subscription(
+                JointState, "setpoint", self._on_setpoint, deep, raw=True),
+            "diagnostics": self.node.create_subscription(
+                DiagnosticArray, "diagnostics", self._on_diagnostics, deep, raw=True),
+        }
         self._publishers: dict[tuple[str, str], Any] = {}
         self._clients: dict[str, Any] = {}
         self.executor = rt.SingleThreadedExecutor(context=self.context)
@@ -346,6 +349,29 @@ class Probe:
 
         return {t.topic: t.type_name for t in self.context.graph.tokens(EntityKind.SUBSCRIPTION)
                 if t.node_fqn != "/fault_campaign"}
+
+    def reception(self) -> dict[str, Any]:
+        """Where the probe's own reception stands, to tell a stalled probe from a
+        stalled graph: per subscription the samples Zenoh handed over (``received``),
+        those whose callback ran (``delivered``) and those waiting; the Zenoh sessions
+        this one has a link to, by node; and what the spinning thread is doing."""
+        from node_runtime.embedded.liveliness import EntityKind
+
+        info = self.context.session.info
+        peers = {str(z) for z in info.peers_zid()}
+        routers = {str(z) for z in info.routers_zid()}
+        nodes = {t.node_fqn: t.zid for t in self.context.graph.tokens(EntityKind.NODE)
+                 if t.node_fqn != "/fault_campaign"}
+        frame = sys._current_frames().get(self._thread.ident or -1)
+        where = "".join(traceback.format_stack(frame)[-3:]) if frame is not None else "-"
+        return {"subscriptions": {name: {"received": sub.stats.received,
+                                         "delivered": sub.stats.delivered,
+                                         "queued": sub.queued()}
+                                  for name, sub in self._subscriptions.items()},
+                "routers": len(routers),
+                "linked_nodes": sorted(n for n, z in nodes.items() if z in peers),
+                "unlinked_nodes": sorted(n for n, z in nodes.items() if z not in peers),
+                "spin_thread": where.strip()}
 
     # faults ------------------------------------------------------------------------------
     def publisher(self, topic: str, msgtype: str) -> Any:
@@ -1041,7 +1067,10 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
                 fault.note = str(err).splitlines()[0]
                 fault.ended = fault.ended or time.monotonic()
             campaign.check_deaths()
+            at_end = probe.reception()
             fault.recovery_s, why = wait_normal(probe, mode, fault.ended, RECOVERY_LIMIT_S)
+            if fault.recovery_s is None:
+                why += "; " + _reception_note(at_end, probe.reception())
             wrong = fault.details.get("wrong_count", 0)
             fault.survived = fault.recovery_s is not None and not wrong and not fault.note
             if fault.recovery_s is None:
@@ -1072,6 +1101,20 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
             "lost_outside_faults": outside,
             "deaths": campaign.deaths if campaign else [], "bags": [str(b) for b in graph.bags],
             "bag_notes": notes}
+
+
+def _reception_note(before: dict[str, Any], after: dict[str, Any]) -> str:
+    """What the probe's reception did over a failed wait (:meth:`Probe.reception`):
+    samples Zenoh handed over and callbacks run, per subscription; the nodes it had no
+    direct link to; where its spinning thread was."""
+    counts = ", ".join(
+        f"{name} received +{sub['received'] - before['subscriptions'][name]['received']}"
+        f" delivered +{sub['delivered'] - before['subscriptions'][name]['delivered']}"
+        f" queued {sub['queued']}" for name, sub in after["subscriptions"].items())
+    spin = after["spin_thread"].splitlines()
+    return (f"probe over the wait: {counts}; routers {after['routers']}; not linked to "
+            f"{', '.join(after['unlinked_nodes']) or 'none'}; spinning thread at "
+            f"{spin[-2].strip() if len(spin) > 1 else '-'}")
 
 
 def _fault_json(f: Fault) -> dict[str, Any]:

@@ -49,14 +49,17 @@ def test_a_killed_controller_gets_safe_voltages_and_a_restarted_one_resumes_the_
 
     restarted = graph.controller(params, node)
     restarted.wait_for(r"lqr controller in lockstep mode", 30)
-    probe.wait(lambda: int(_values(probe.sim_status())["sample"]) > stopped_at + 100, 60,
-               "the loop advancing again")
+    # Lockstep steps on a command or on a timeout: count the restarted controller's
+    # answers, not the samples (a few of those may be timeouts while it comes up).
+    probe.wait(lambda: int(_values(probe.sim_status())["commands"])
+               > int(before["commands"]) + 100, 60,
+               "the restarted controller answering 100 samples")
     after = _values(probe.sim_status())
     print(f"\nkilled at sample ~{stopped_at}: the watchdog said so {noticed:.2f} s later; "
           f"{after['timeouts']} samples stepped without an answer; resumed: {before} -> "
           f"{after}")
     assert after["watchdog_active"] == "false" and after["applied_source"] == "command"
-    assert int(after["commands"]) > int(before["commands"]) + 100
+    assert int(after["sample"]) > stopped_at + 100
     assert graph.exit_status(scenario, 120) == 0, "\n".join(scenario.lines[-20:])
     assert sim.popen.poll() is None  # the same simulator throughout
     assert not sim.matching("sample 0 published")[1:]
