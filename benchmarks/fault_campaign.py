@@ -92,6 +92,7 @@ import threading
 import time
 import traceback
 from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
@@ -139,6 +140,12 @@ def _load() -> str:
 #: kept across the ``execv``), so no node outlives it.
 _DIE_WITH_PARENT = ("import ctypes, os, sys; ctypes.CDLL(None).prctl(1, 9); "
                     "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])")
+
+
+#: A line of Zenoh's own log (``RUST_LOG``): time stamp, level, thread, target, message.
+_ZENOH_LINE = re.compile(r"(?P<stamp>\d{4}-\d\d-\d\dT[\d:.]+Z)\s+(?P<level>WARN|ERROR)\s+"
+                         r"\S+\s+(?P<target>[\w:]+):\s*(?P<message>.*)")
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
 class Child:
@@ -519,6 +526,7 @@ class Graph:
                          "PYTHONUNBUFFERED": "1"})
         for key in ("ZENOH_ROUTER_CONFIG_URI", "ZENOH_CONFIG_OVERRIDE"):
             self.env.pop(key, None)
+        self.env.setdefault("RUST_LOG", "warn")  # Zenoh's transport events in the logs
         os.environ.update({k: self.env[k] for k in ("ZENOH_SESSION_CONFIG_URI", "ROS_DOMAIN_ID",
                                                      "ZENOH_ROUTER_CHECK_ATTEMPTS")})
         os.environ.pop("ZENOH_CONFIG_OVERRIDE", None)
@@ -595,6 +603,26 @@ class Graph:
         proc = self.procs.pop(name)
         self.finished.append(proc)
         return proc
+
+    def zenoh_events(self, since: float) -> list[str]:
+        """Zenoh's own warnings and errors (``RUST_LOG``) that every process of the run
+        logged at or after wall-clock time ``since`` (``time.time()``), as
+        ``"log name: level target: message"``, oldest first."""
+        events = []
+        for log in sorted(self.dir.glob("*.log")):
+            for line in log.read_text(errors="replace").splitlines():
+                m = _ZENOH_LINE.match(_ANSI.sub("", line))
+                if m is None:
+                    continue
+                stamp = m["stamp"].rstrip("Z")[:26]
+                try:
+                    when = datetime.fromisoformat(stamp).replace(tzinfo=UTC)
+                except ValueError:
+                    continue
+                if when.timestamp() >= since:
+                    events.append((when, f"{log.stem}: {m['level']} {m['target']}: "
+                                         f"{m['message'][:200]}"))
+        return [text for _when, text in sorted(events)]
 
     def deaths(self) -> list[dict[str, Any]]:
         """Processes that ended without being told to (each reported once)."""
@@ -1061,6 +1089,7 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
             time.sleep(rng.uniform(*pause))
             fault = Fault(kind, mode, index)
             faults.append(fault)
+            injected_at = time.time()
             try:
                 campaign.inject(fault)
             except RuntimeError as err:
@@ -1071,6 +1100,10 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
             fault.recovery_s, why = wait_normal(probe, mode, fault.ended, RECOVERY_LIMIT_S)
             if fault.recovery_s is None:
                 why += "; " + _reception_note(at_end, probe.reception())
+                events = graph.zenoh_events(injected_at)
+                fault.details["zenoh_events"] = events[:50]
+                why += f"; Zenoh logged {len(events)} warnings/errors" + (
+                    f", first: {events[0]}" if events else "")
             wrong = fault.details.get("wrong_count", 0)
             fault.survived = fault.recovery_s is not None and not wrong and not fault.note
             if fault.recovery_s is None:

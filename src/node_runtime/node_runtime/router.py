@@ -25,7 +25,12 @@ import sys
 import threading
 from typing import Any
 
-from .embedded.session import DEFAULT_ROUTER_ENDPOINT, ConfigError, router_config
+from .embedded.session import (
+    DEFAULT_ROUTER_ENDPOINT,
+    ConfigError,
+    init_zenoh_log,
+    router_config,
+)
 from .error_lines import (
     EXIT_FAILURE,
     EXIT_USAGE,
@@ -156,6 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     endpoints = _listen_endpoints(config)
+    init_zenoh_log()
     try:
         session = zenoh.open(config)
     except Exception as exc:

@@ -26,7 +26,7 @@ from .exceptions import NotInitializedException
 from .intra_process import IntraProcess
 from .liveliness import EntityKind, Token, subscription_keyexpr
 from .logger import get_logger, set_default_level, set_logger_level
-from .session import domain_id_from_env, session_config
+from .session import domain_id_from_env, init_zenoh_log, session_config
 
 if TYPE_CHECKING:
     from .executor import SingleThreadedExecutor
@@ -116,6 +116,7 @@ class Context:
                 if name is not None:
                     set_logger_level(name, level)
             self.domain_id = domain_id_from_env() if domain_id is None else int(domain_id)
+            init_zenoh_log()
             self._session = zenoh.open(session_config())
             self.zid = str(self._session.zid())
             self._graph_sub = self._session.liveliness().declare_subscriber(

@@ -5,6 +5,9 @@
 * ``ZENOH_CONFIG_OVERRIDE``: ``key=value;key=value`` (JSON5 values) applied last, as
   rmw_zenoh (Jazzy >= 0.2.3) does.
 * ``ROS_DOMAIN_ID``: the domain, 0 by default.
+* ``RUST_LOG``: the level of Zenoh's own log on stderr (``error`` when unset, as
+  rmw_zenoh starts it): a transport closed on a peer that stopped reading, a lease that
+  expired, a link that could not be opened (:func:`init_zenoh_log`).
 
 Defaults (rmw_zenoh's ``DEFAULT_RMW_ZENOH_SESSION_CONFIG.json5``): peer mode, connect to
 ``tcp/localhost:7447``, listen on ``tcp/localhost:0``, multicast scouting off, gossip
@@ -26,6 +29,7 @@ __all__ = [
     "DEFAULT_ROUTER_ENDPOINT",
     "ConfigError",
     "domain_id_from_env",
+    "init_zenoh_log",
     "router_config",
     "session_config",
     "write_session_config_file",
@@ -77,6 +81,14 @@ def domain_id_from_env(env: Mapping[str, str] | None = None) -> int:
     if not text.isdigit():
         raise ConfigError(f"ROS_DOMAIN_ID must be a non-negative integer, got {text!r}")
     return int(text)
+
+
+def init_zenoh_log() -> None:
+    """Start Zenoh's own log on stderr at ``RUST_LOG``'s level, ``error`` when unset, as
+    rmw_zenoh does when it opens a session; a second call changes nothing."""
+    import zenoh
+
+    zenoh.init_log_from_env_or("error")
 
 
 def _apply(config: Any, items: Mapping[str, Any]) -> None:
