@@ -33,17 +33,21 @@ the other kinds shuffled among them, a seeded random pause of wall time before e
   read-only); every reply must be the expected one and afterwards each node's parameters
   must be the last valid values sent.
 
-**Survived**: within :data:`RECOVERY_LIMIT_S` s of wall time after the fault ends (the
-node started again, SIGCONT, the router started, the burst or flood sent) the loop is
-back to normal, that is, over a window of :data:`WINDOW_S` s starting after the fault's
-end: ``joint_states`` arrive at the probe at 80 % of the expected rate or more (real
-time: 1/Ts; lockstep: 50 samples/s at least), so do setpoints; every simulator
+**Survived**: within ``--recovery-limit`` s of wall time (default
+:data:`RECOVERY_LIMIT_S`, the target) after the fault ends (the node started again,
+SIGCONT, the router started, the burst or flood sent) the loop is back to normal, that
+is, over a window of :data:`WINDOW_S` s starting after the fault's end: ``joint_states``
+arrive at the probe at 80 % of the expected rate or more (real time: 1/Ts; lockstep: 50
+samples/s at least), so do setpoints; every simulator
 diagnostics message of the window has the watchdog inactive and no safe voltages
 applied, and its ``commands`` counter grew by at least half its ``steps`` (the
 controller answers the states; in real time a late answer counts: lateness is load, and
 the soak measures it); the controller's latest diagnostics are at level OK. The time
 from the fault's end to the start of the first such window is its recovery time.
-A flood also needs its replies and parameters right.
+A flood also needs its replies and parameters right. A longer ``--recovery-limit``
+makes the campaign a liveness check (every fault recovered from, however slowly, as the
+test suite runs it on a shared machine); the target stays :data:`RECOVERY_LIMIT_S`, and
+a recovery beyond it is reported as a target not met.
 
 **Samples lost** around a fault: the on-grid ``joint_states`` stamps that no bag holds
 (every bag of the run together, the killed recorders' after reindexing), in runs of
@@ -104,7 +108,8 @@ from heli_nodes.messages import stamp_ns
 PY = sys.executable
 TS = 0.01
 TS_NS = 10_000_000
-#: s of wall time after a fault's end within which the loop must be back to normal.
+#: s of wall time after a fault's end within which the loop must be back to normal (the
+#: target; ``--recovery-limit`` may wait longer).
 RECOVERY_LIMIT_S = 20.0
 #: s over which "normal" is judged.
 WINDOW_S = 1.0
@@ -1001,9 +1006,11 @@ def gap_runs(log: list[tuple[float, int, int]], epochs: dict[int, set[int]]
 
 
 def count_losses(faults: list[Fault], log: list[tuple[float, int, int]],
-                 epochs: dict[int, set[int]], firsts: dict[str, tuple[int, int]]) -> int:
+                 epochs: dict[int, set[int]], firsts: dict[str, tuple[int, int]],
+                 limit: float = RECOVERY_LIMIT_S) -> int:
     """Samples lost around each fault (module docstring): each run of missing stamps
-    counts for the fault whose window holds its first stamp. Returns the samples lost
+    counts for the fault whose window holds its first stamp (a fault never recovered
+    from has a window to ``limit`` s after its end). Returns the samples lost
     outside every fault's window (start-up, the end)."""
     import bisect
 
@@ -1013,7 +1020,7 @@ def count_losses(faults: list[Fault], log: list[tuple[float, int, int]],
     previous_end = -math.inf
     for n, fault in enumerate(faults):
         end = fault.ended + (fault.recovery_s if fault.recovery_s is not None
-                             else RECOVERY_LIMIT_S) + WINDOW_S + 1.0
+                             else limit) + WINDOW_S + 1.0
         if n + 1 < len(faults):  # the next fault counts its own (a killed recorder's
             end = min(end, faults[n + 1].started - 1.5)  # unflushed last second too)
         begin = max(fault.started - 3.0, previous_end)
@@ -1097,7 +1104,8 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
                 fault.ended = fault.ended or time.monotonic()
             campaign.check_deaths()
             at_end = probe.reception()
-            fault.recovery_s, why = wait_normal(probe, mode, fault.ended, RECOVERY_LIMIT_S)
+            fault.details["probe_unlinked"] = at_end["unlinked_nodes"]
+            fault.recovery_s, why = wait_normal(probe, mode, fault.ended, args.recovery_limit)
             if fault.recovery_s is None:
                 why += "; " + _reception_note(at_end, probe.reception())
                 events = graph.zenoh_events(injected_at)
@@ -1128,7 +1136,7 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
         if probe is not None:
             probe.close()
     epochs, firsts, notes = bag_stamps(graph.bags, graph.killed_bags)
-    outside = count_losses(faults, log, epochs, firsts)
+    outside = count_losses(faults, log, epochs, firsts, args.recovery_limit)
     (graph.dir / "probe_joint_states.json").write_text(json.dumps(log), encoding="utf-8")
     return {"mode": mode, "faults": [_fault_json(f) for f in faults],
             "lost_outside_faults": outside,
@@ -1261,7 +1269,11 @@ def report(results: dict[str, Any]) -> bool:
                     "the killed simulator's last samples, seen by the probe only: "
                     + ", ".join(str(f["lost_at_kill"]) for f in fs))
             lost_ok = lost == 0
-        ok = ok and survived == len(fs) and lost_ok
+        beyond = sum(1 for r in recoveries if r > RECOVERY_LIMIT_S)
+        if beyond:
+            note = (note + "; " if note else "") + \
+                f"{beyond} recovered beyond the {RECOVERY_LIMIT_S:g} s target"
+        ok = ok and survived == len(fs) and lost_ok and not beyond
         print(f"{mode:<9}{kind:<17}{len(fs):>6}{survived:>9}{worst:>13}{lost:>6}  {note}")
     for run in results.get("modes", []):
         for d in run["deaths"]:
@@ -1312,7 +1324,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="directory for the logs and bags (kept); default: a temporary "
                              "one, removed at the end")
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
+    parser.add_argument("--recovery-limit", type=float, default=RECOVERY_LIMIT_S,
+                        metavar="SECONDS",
+                        help=f"wait up to SECONDS for the loop to recover from each fault "
+                             f"(default {RECOVERY_LIMIT_S:g}, the target; a recovery beyond "
+                             f"the target is reported as not met)")
     args = parser.parse_args(argv)
+    if not RECOVERY_LIMIT_S <= args.recovery_limit <= 600:
+        parser.error(f"--recovery-limit must be between {RECOVERY_LIMIT_S:g} and 600 s")
     if args.count < 1:
         parser.error("--count must be at least 1")
     if args.soak is not None and not 5 <= args.soak <= 86_400:
@@ -1325,7 +1344,8 @@ def main(argv: list[str] | None = None) -> int:
     domain_id = 150 + os.getpid() % 80
     rng = random.Random(args.seed)
     results: dict[str, Any] = {"seed": args.seed, "short": args.short,
-                               "recovery_limit_s": RECOVERY_LIMIT_S,
+                               "recovery_limit_s": args.recovery_limit,
+                               "recovery_target_s": RECOVERY_LIMIT_S,
                                "recorder_promise_s": RECORDER_PROMISE_S, "load_start": _load()}
     print(f"fault_campaign: seed {args.seed}; processes on loopback via a router (domain "
           f"{domain_id}); logs and bags in {out}", flush=True)
