@@ -5,9 +5,10 @@
 * ``ZENOH_CONFIG_OVERRIDE``: ``key=value;key=value`` (JSON5 values) applied last, as
   rmw_zenoh (Jazzy >= 0.2.3) does.
 * ``ROS_DOMAIN_ID``: the domain, 0 by default.
-* ``RUST_LOG``: the level of Zenoh's own log on stderr (``error`` when unset, as
-  rmw_zenoh starts it): a transport closed on a peer that stopped reading, a lease that
-  expired, a link that could not be opened (:func:`init_zenoh_log`).
+* ``RUST_LOG``: the level of Zenoh's own log, which zenoh-python writes to stdout
+  (``error`` when unset, as rmw_zenoh starts it): a transport closed on a peer that
+  stopped reading, a lease that expired, a link that could not be opened
+  (:func:`init_zenoh_log`).
 
 Defaults (rmw_zenoh's ``DEFAULT_RMW_ZENOH_SESSION_CONFIG.json5``): peer mode, connect to
 ``tcp/localhost:7447``, listen on ``tcp/localhost:0``, multicast scouting off, gossip
@@ -84,7 +85,7 @@ def domain_id_from_env(env: Mapping[str, str] | None = None) -> int:
 
 
 def init_zenoh_log() -> None:
-    """Start Zenoh's own log on stderr at ``RUST_LOG``'s level, ``error`` when unset, as
+    """Start Zenoh's own log (on stdout) at ``RUST_LOG``'s level, ``error`` when unset, as
     rmw_zenoh does when it opens a session; a second call changes nothing."""
     import zenoh
 
