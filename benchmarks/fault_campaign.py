@@ -226,6 +226,14 @@ class Child:
             return None
         return None
 
+    def cpu_s(self) -> float | None:
+        """CPU time used so far (user + system, ``/proc/<pid>/stat``), s."""
+        try:
+            fields = Path(f"/proc/{self.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            return None
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
 
 # -- the probe: this process's node ------------------------------------------------------
 @dataclass
@@ -1165,13 +1173,16 @@ def _fault_json(f: Fault) -> dict[str, Any]:
 
 
 def soak(args: argparse.Namespace, out: Path, domain_id: int) -> dict[str, Any]:
-    """The real-time graph for ``args.soak`` s: late samples, latency, memory."""
+    """The real-time graph for ``args.soak`` s: late samples, latency, memory; per
+    minute the samples stepped, the late ones and each process's share of a core."""
     graph = Graph(out / "soak", "realtime", args.soak + 120.0, domain_id)
     probe: Probe | None = None
     deaths: list[dict[str, Any]] = []
     rss_start: dict[str, int | None] = {}
     rss_end: dict[str, int | None] = {}
     statuses: list[Status] = []
+    #: per minute: samples stepped, late, each process's share of a core, load
+    minutes: list[dict[str, Any]] = []
     try:
         graph.start_router()
         probe = Probe(graph.controller_name, graph.domain_id)
@@ -1183,17 +1194,36 @@ def soak(args: argparse.Namespace, out: Path, domain_id: int) -> dict[str, Any]:
         time.sleep(warm)
         everyone = {**graph.procs, "router": graph.router}
         rss_start = {n: p.rss_kb() for n, p in everyone.items() if p is not None}
+
+        def mark() -> tuple[float, int, int, dict[str, float | None]]:
+            sim, _ = probe.latest() if probe is not None else (None, None)
+            values = sim.values if sim is not None else {}
+            return (time.monotonic(), int(values.get("steps", 0)), int(values.get("late", 0)),
+                    {n: p.cpu_s() for n, p in everyone.items() if p is not None})
+
+        previous = mark()
         next_print = time.monotonic() + 60
         while time.monotonic() - started < args.soak:
             time.sleep(0.5)
             deaths += graph.deaths()
             if time.monotonic() > next_print:
                 next_print += 60
-                sim, _ = probe.latest()
-                print(f"  {time.monotonic() - started:5.0f} s: sample "
-                      f"{sim.values.get('sample') if sim else '?'}, late "
-                      f"{sim.values.get('late') if sim else '?'} (load average {_load()})",
-                      flush=True)
+                now = mark()
+                wall = now[0] - previous[0]
+                steps, late = now[1] - previous[1], now[2] - previous[2]
+                cpu: dict[str, float | None] = {}
+                for name, used in now[3].items():
+                    before = previous[3].get(name)
+                    cpu[name] = None if used is None or before is None \
+                        else (used - before) / wall
+                minutes.append({"at_s": round(now[0] - started, 1), "steps": steps,
+                                "late": late, "cpu_share": cpu, "load": _load()})
+                previous = now
+                print(f"  {now[0] - started:5.0f} s: {steps} samples, {late} late "
+                      f"({100 * late / max(1, steps):.1f} %); CPU "
+                      + ", ".join(f"{n} {'-' if v is None else f'{100 * v:.0f} %'}"
+                                  for n, v in cpu.items())
+                      + f" (load average {_load()})", flush=True)
         rss_end = {n: p.rss_kb() for n, p in everyone.items() if p is not None}
         deaths += graph.deaths()
         time.sleep(0.3)
@@ -1211,7 +1241,7 @@ def soak(args: argparse.Namespace, out: Path, domain_id: int) -> dict[str, Any]:
         if seen else 0
     result: dict[str, Any] = {"duration_s": args.soak, "deaths": deaths, "lost": lost,
                               "rss_start_kb": rss_start, "rss_end_kb": rss_end,
-                              "bag_notes": notes}
+                              "bag_notes": notes, "minutes": minutes}
     if statuses:
         from heli_sim.sim_loop import LATENCY_WINDOW
 

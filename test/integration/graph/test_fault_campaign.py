@@ -78,3 +78,32 @@ def test_the_short_campaign_survives_every_fault_kind(repo_root: Path, tmp_path:
     # exit status 1 is "a target not met" (a recovery slower than the benchmark's target:
     # load, printed above); anything else is a failure of the campaign itself
     assert proc.returncode == (0 if data["targets_met"] else 1), output
+
+
+def test_a_short_soak_reports_every_figure(repo_root: Path, tmp_path: Path,
+                                           start_session: Any) -> None:
+    """The soak mode for seconds (the published figure is 10 minutes): the real-time graph
+    runs without a death or a lost sample, and every figure of the report is there; what
+    the figures should be (late share, latency, memory growth) is the benchmark's."""
+    results = tmp_path / "soak.json"
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith(("ZENOH_", "ROS_DOMAIN_ID"))}
+    proc = start_session([sys.executable, str(repo_root / "benchmarks" / "fault_campaign.py"),
+                          "--soak", "15", "--out", str(tmp_path / "out"),
+                          "--json", str(results)],
+                         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        output, _ = proc.communicate(timeout=240)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGTERM)
+        output, _ = proc.communicate(timeout=30)
+        raise AssertionError(f"the soak did not end within 240 s:\n{output}") from None
+    print(output)
+    assert proc.returncode in (0, 1), output  # 1: a target not met (printed above)
+    soak = json.loads(results.read_text())["soak"]
+    assert soak["deaths"] == [] and soak["lost"] == 0, output
+    assert soak["steps"] > 0 and 0 <= soak["late"] <= soak["steps"], soak
+    assert soak["latency_p50_ms"] <= soak["latency_p99_ms"] <= soak["latency_max_ms"], soak
+    names = {"recorder", "controller", "scenario", "simulator", "router"}
+    assert set(soak["rss_start_kb"]) == names and set(soak["rss_end_kb"]) == names, soak
+    assert all(isinstance(v, int) and v > 0 for v in soak["rss_end_kb"].values()), soak
