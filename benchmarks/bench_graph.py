@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from proc_stats import cpu_seconds, load_average
 
 PY = sys.executable
 #: Every controller of both experiments.
@@ -58,7 +59,6 @@ TARGET_P99_MS = 2.0
 LATE_LIMIT = 0.01  # share of late samples for real time to hold
 RATES_TS = (0.01, 0.005, 0.002, 0.001)
 _LOG = re.compile(r"^\[(?:INFO|WARN|ERROR)\] \[(\d+\.\d+)\] \[([^\]]+)\]: (.*)$")
-_CLK_TCK = os.sysconf("SC_CLK_TCK")
 
 
 def _met(ok: bool) -> str:
@@ -95,11 +95,7 @@ class Process:
 
     def cpu_s(self) -> float | None:
         """utime + stime so far, s (None once it has gone)."""
-        try:
-            fields = Path(f"/proc/{self.popen.pid}/stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            return None
-        return (int(fields[11]) + int(fields[12])) / _CLK_TCK
+        return cpu_seconds(self.popen.pid)
 
     def stop(self) -> None:
         if self.popen.poll() is None:
@@ -355,12 +351,8 @@ def _latency_windows(statuses: list[dict[str, str]]) -> list[tuple[float, float]
 
 
 # -- the report ------------------------------------------------------------------------
-def _load() -> str:
-    return " ".join(Path("/proc/loadavg").read_text().split()[:3])
-
-
 def _section(title: str, run: Callable[[], None]) -> None:
-    print(f"\n{title} (load average {_load()})", flush=True)
+    print(f"\n{title} (load average {load_average()})", flush=True)
     run()
 
 

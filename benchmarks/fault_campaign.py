@@ -101,6 +101,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from proc_stats import cpu_seconds, load_average
 
 from heli_contract.topics import JOINT_NAMES
 from heli_nodes.messages import stamp_ns
@@ -133,10 +134,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-def _load() -> str:
-    return " ".join(Path("/proc/loadavg").read_text().split()[:3])
 
 
 # -- processes -------------------------------------------------------------------------
@@ -227,12 +224,8 @@ class Child:
         return None
 
     def cpu_s(self) -> float | None:
-        """CPU time used so far (user + system, ``/proc/<pid>/stat``), s."""
-        try:
-            fields = Path(f"/proc/{self.pid}/stat").read_text().rsplit(")", 1)[1].split()
-        except (OSError, IndexError):
-            return None
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+        """CPU time used so far (user + system), s."""
+        return cpu_seconds(self.pid)
 
 
 # -- the probe: this process's node ------------------------------------------------------
@@ -373,24 +366,23 @@ class Probe:
     def reception(self) -> dict[str, Any]:
         """Where the probe's own reception stands, to tell a stalled probe from a
         stalled graph: per subscription the samples Zenoh handed over (``received``),
-        those whose callback ran (``delivered``) and those waiting; the Zenoh sessions
-        this one has a link to, by node; and what the spinning thread is doing."""
+        those whose callback ran (``delivered``) and those waiting; the routers this
+        session has a link to and the nodes it has none to; and what the spinning thread
+        is doing."""
         from node_runtime.embedded.liveliness import EntityKind
 
         info = self.context.session.info
         peers = {str(z) for z in info.peers_zid()}
-        routers = {str(z) for z in info.routers_zid()}
-        nodes = {t.node_fqn: t.zid for t in self.context.graph.tokens(EntityKind.NODE)
-                 if t.node_fqn != "/fault_campaign"}
+        unlinked = sorted({t.node_fqn for t in self.context.graph.tokens(EntityKind.NODE)
+                           if t.node_fqn != "/fault_campaign" and t.zid not in peers})
         frame = sys._current_frames().get(self._thread.ident or -1)
         where = "".join(traceback.format_stack(frame)[-3:]) if frame is not None else "-"
         return {"subscriptions": {name: {"received": sub.stats.received,
                                          "delivered": sub.stats.delivered,
                                          "queued": sub.queued()}
                                   for name, sub in self._subscriptions.items()},
-                "routers": len(routers),
-                "linked_nodes": sorted(n for n, z in nodes.items() if z in peers),
-                "unlinked_nodes": sorted(n for n, z in nodes.items() if z not in peers),
+                "routers": len(info.routers_zid()),
+                "unlinked_nodes": unlinked,
                 "spin_thread": where.strip()}
 
     # faults ------------------------------------------------------------------------------
@@ -1097,7 +1089,7 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
         first, why = wait_normal(probe, mode, time.monotonic(), 30)
         if first is None:
             raise RuntimeError(f"{mode}: the loop never became normal: {why}")
-        print(f"\n{mode}: graph up (load average {_load()}); {len(plan)} faults: "
+        print(f"\n{mode}: graph up (load average {load_average()}); {len(plan)} faults: "
               f"{', '.join(plan)}", flush=True)
         pause = (0.2, 0.6) if args.short else (0.5, 3.0)
         for index, kind in enumerate(plan):
@@ -1189,7 +1181,7 @@ def soak(args: argparse.Namespace, out: Path, domain_id: int) -> dict[str, Any]:
         graph.start_nodes(probe)
         started = time.monotonic()
         warm = min(10.0, args.soak / 4)
-        print(f"\nsoak: {args.soak:g} s of real time (load average {_load()}); memory after "
+        print(f"\nsoak: {args.soak:g} s of real time (load average {load_average()}); memory after "
               f"{warm:g} s and at the end", flush=True)
         time.sleep(warm)
         everyone = {**graph.procs, "router": graph.router}
@@ -1217,13 +1209,13 @@ def soak(args: argparse.Namespace, out: Path, domain_id: int) -> dict[str, Any]:
                     cpu[name] = None if used is None or before is None \
                         else (used - before) / wall
                 minutes.append({"at_s": round(now[0] - started, 1), "steps": steps,
-                                "late": late, "cpu_share": cpu, "load": _load()})
+                                "late": late, "cpu_share": cpu, "load": load_average()})
                 previous = now
                 print(f"  {now[0] - started:5.0f} s: {steps} samples, {late} late "
                       f"({100 * late / max(1, steps):.1f} %); CPU "
                       + ", ".join(f"{n} {'-' if v is None else f'{100 * v:.0f} %'}"
                                   for n, v in cpu.items())
-                      + f" (load average {_load()})", flush=True)
+                      + f" (load average {load_average()})", flush=True)
         rss_end = {n: p.rss_kb() for n, p in everyone.items() if p is not None}
         deaths += graph.deaths()
         time.sleep(0.3)
@@ -1336,7 +1328,7 @@ def report(results: dict[str, Any]) -> bool:
             print(f"{name:<12}{start or 0:>9} kB{end or 0:>9} kB{growth:>7} kB"
                   f"{'  GREW' if grew else ''}")
         ok = ok and s["lost"] == 0 and not s["deaths"] and "steps" in s
-    print(f"\ntargets: {'met' if ok else 'NOT met'} (load average {_load()})")
+    print(f"\ntargets: {'met' if ok else 'NOT met'} (load average {load_average()})")
     return ok
 
 
@@ -1376,7 +1368,8 @@ def main(argv: list[str] | None = None) -> int:
     results: dict[str, Any] = {"seed": args.seed, "short": args.short,
                                "recovery_limit_s": args.recovery_limit,
                                "recovery_target_s": RECOVERY_LIMIT_S,
-                               "recorder_promise_s": RECORDER_PROMISE_S, "load_start": _load()}
+                               "recorder_promise_s": RECORDER_PROMISE_S,
+                               "load_start": load_average()}
     print(f"fault_campaign: seed {args.seed}; processes on loopback via a router (domain "
           f"{domain_id}); logs and bags in {out}", flush=True)
 
@@ -1394,7 +1387,7 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("fault_campaign: interrupted", file=sys.stderr)
         return 130
-    results["load_end"] = _load()
+    results["load_end"] = load_average()
     ok = report(results)
     results["targets_met"] = ok
     if args.json is not None:
