@@ -33,24 +33,35 @@ KINDS = ("kill_controller", "kill_scenario", "kill_recorder", "kill_simulator",
          "stop_controller", "restart_router", "malformed", "parameter_flood")
 
 
-def test_the_short_campaign_survives_every_fault_kind(repo_root: Path, tmp_path: Path,
-                                                     start_session: Any) -> None:
-    results = tmp_path / "results.json"
+def _run_campaign(repo_root: Path, start_session: Any, args: list[str],
+                  timeout: float) -> tuple[int, str]:
+    """``benchmarks/fault_campaign.py ARGS`` in a session of its own, with a private
+    domain and router (no inherited Zenoh or ROS_DOMAIN_ID settings): its exit status
+    and output (printed). Past ``timeout`` s it gets SIGTERM (it stops its graph) and the
+    test fails with its output."""
     env = {k: v for k, v in os.environ.items()
            if not k.startswith(("ZENOH_", "ROS_DOMAIN_ID"))}
     proc = start_session([sys.executable, str(repo_root / "benchmarks" / "fault_campaign.py"),
-                          "--short", "--mode", "realtime", "--seed", "7",
-                          "--out", str(tmp_path / "out"), "--json", str(results),
-                          "--recovery-limit", str(LIVENESS_S)],
+                          *args],
                          env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        output, _ = proc.communicate(timeout=CAMPAIGN_S)
+        output, _ = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGTERM)  # the campaign stops its graph
+        os.killpg(proc.pid, signal.SIGTERM)
         output, _ = proc.communicate(timeout=30)
-        raise AssertionError(f"the campaign did not end within {CAMPAIGN_S} s:\n"
-                             f"{output}") from None
+        raise AssertionError(f"fault_campaign.py {' '.join(args)} did not end within "
+                             f"{timeout:g} s:\n{output}") from None
     print(output)
+    return proc.returncode, output
+
+
+def test_the_short_campaign_survives_every_fault_kind(repo_root: Path, tmp_path: Path,
+                                                     start_session: Any) -> None:
+    results = tmp_path / "results.json"
+    returncode, output = _run_campaign(
+        repo_root, start_session,
+        ["--short", "--mode", "realtime", "--seed", "7", "--out", str(tmp_path / "out"),
+         "--json", str(results), "--recovery-limit", str(LIVENESS_S)], CAMPAIGN_S)
     assert results.exists(), output
     data = json.loads(results.read_text())
     (run,) = data["modes"]
@@ -77,7 +88,7 @@ def test_the_short_campaign_survives_every_fault_kind(repo_root: Path, tmp_path:
     assert stopped["details"]["watchdog_seen"], stopped  # stopped longer than the watchdog
     # exit status 1 is "a target not met" (a recovery slower than the benchmark's target:
     # load, printed above); anything else is a failure of the campaign itself
-    assert proc.returncode == (0 if data["targets_met"] else 1), output
+    assert returncode == (0 if data["targets_met"] else 1), output
 
 
 def test_a_short_soak_reports_every_figure(repo_root: Path, tmp_path: Path,
@@ -86,20 +97,10 @@ def test_a_short_soak_reports_every_figure(repo_root: Path, tmp_path: Path,
     runs without a death or a lost sample, and every figure of the report is there; what
     the figures should be (late share, latency, memory growth) is the benchmark's."""
     results = tmp_path / "soak.json"
-    env = {k: v for k, v in os.environ.items()
-           if not k.startswith(("ZENOH_", "ROS_DOMAIN_ID"))}
-    proc = start_session([sys.executable, str(repo_root / "benchmarks" / "fault_campaign.py"),
-                          "--soak", "15", "--out", str(tmp_path / "out"),
-                          "--json", str(results)],
-                         env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        output, _ = proc.communicate(timeout=240)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGTERM)
-        output, _ = proc.communicate(timeout=30)
-        raise AssertionError(f"the soak did not end within 240 s:\n{output}") from None
-    print(output)
-    assert proc.returncode in (0, 1), output  # 1: a target not met (printed above)
+    returncode, output = _run_campaign(
+        repo_root, start_session,
+        ["--soak", "15", "--out", str(tmp_path / "out"), "--json", str(results)], 240)
+    assert returncode in (0, 1), output  # 1: a target not met (printed above)
     soak = json.loads(results.read_text())["soak"]
     assert soak["deaths"] == [] and soak["lost"] == 0, output
     assert soak["steps"] > 0 and 0 <= soak["late"] <= soak["steps"], soak
