@@ -13,9 +13,20 @@ from rosbags.rosbag2 import Reader
 pytestmark = pytest.mark.slow
 
 
-def test_the_switch_from_the_shell_is_in_the_bag(scripts: Any, tmp_path: Path) -> None:
+#: s of the real-time run: the switch at 1 s needs a ``ros2z param set`` process started
+#: and the node found before the run is over, which on a loaded machine takes seconds.
+RUN_S = 6.0
+
+
+def test_the_switch_from_the_shell_is_in_the_bag(scripts: Any, tmp_path: Path,
+                                                 repo_root: Path) -> None:
+    smoke = yaml.safe_load((repo_root / "src" / "experiments" / "config" / "scenarios" /
+                            "smoke.yaml").read_text(encoding="utf-8"))
+    smoke["duration"] = RUN_S  # the smoke scenario, run longer (its events and windows)
+    scenario = tmp_path / "smoke.yaml"
+    scenario.write_text(yaml.safe_dump(smoke), encoding="utf-8")
     out = tmp_path / "switch"
-    done = scripts.run("switch_strategy.sh", "--scenario", "smoke", "--controller",
+    done = scripts.run("switch_strategy.sh", "--scenario", str(scenario), "--controller",
                        "solidary-clipping", "--at", "1", "--out", str(out))
     assert done.returncode == 0, done.stderr
     assert "ros param set /epsac strategy selfish" in done.stderr
