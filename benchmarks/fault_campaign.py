@@ -629,6 +629,25 @@ class Graph:
                                          f"{m['message'][:200]}"))
         return [text for _when, text in sorted(events)]
 
+    def stacks(self, wait: float = 1.0) -> dict[str, str]:
+        """Every running node's Python thread stacks: SIGUSR1 (the node runner prints them,
+        :func:`node_runtime.execution.dump_stacks_on_sigusr1`), then the dump from its log."""
+        sizes = {}
+        for name, proc in self.procs.items():
+            if proc.popen.poll() is None:
+                sizes[name] = proc.log.stat().st_size
+                proc.signal(signal.SIGUSR1)
+        time.sleep(wait)
+        dumps = {}
+        for name, size in sizes.items():
+            with self.procs[name].log.open("rb") as f:
+                f.seek(size)
+                text = f.read().decode(errors="replace")
+            lines = [line for line in text.splitlines()
+                     if line.startswith(("Thread 0x", "Current thread 0x", "  File "))]
+            dumps[name] = "\n".join(lines)
+        return dumps
+
     def deaths(self) -> list[dict[str, Any]]:
         """Processes that ended without being told to (each reported once)."""
         found = []
@@ -1112,6 +1131,7 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
                 fault.details["zenoh_events"] = events[:50]
                 why += f"; Zenoh logged {len(events)} warnings/errors" + (
                     f", first: {events[0]}" if events else "")
+                why += "; " + _stall_note(graph, probe, mode, fault.details)
             wrong = fault.details.get("wrong_count", 0)
             fault.survived = fault.recovery_s is not None and not wrong and not fault.note
             if fault.recovery_s is None:
@@ -1142,6 +1162,42 @@ def run_mode(mode: str, args: argparse.Namespace, out: Path, rng: random.Random,
             "lost_outside_faults": outside,
             "deaths": campaign.deaths if campaign else [], "bags": [str(b) for b in graph.bags],
             "bag_notes": notes}
+
+
+def _spinning_frame(dump: str) -> str:
+    """The innermost frame of the thread that spins the executor, from a faulthandler
+    dump (each thread's header line, then its frames, innermost first)."""
+    threads: list[list[str]] = []
+    for line in dump.splitlines():
+        if line.startswith("  File "):
+            if threads:
+                threads[-1].append(line.strip())
+        else:
+            threads.append([])
+    for frames in threads:
+        if any("executor.py" in f for f in frames):
+            return frames[0]
+    return "-"
+
+
+def _stall_note(graph: Graph, probe: Probe, mode: str, details: dict[str, Any]) -> str:
+    """For a fault not recovered from: where every node's threads are (their stacks go in
+    the logs), then whether a parameter read of the simulator (a service request, which
+    wakes its executor) brings the loop back within 10 s: tells a node waiting for
+    something to wake it from one held inside a call."""
+    dumps = graph.stacks()
+    details["stacks"] = dumps
+    where = "; ".join(f"{name} spinning at {_spinning_frame(d)}" for name, d in dumps.items())
+    poked = time.monotonic()
+    try:
+        probe.get_parameters("/heli_sim", ["mode"], timeout=5.0)
+        answered = f"answered in {time.monotonic() - poked:.2f} s"
+    except (RuntimeError, TimeoutError) as err:
+        answered = f"not answered ({err})"
+    back, _why = wait_normal(probe, mode, poked, 10.0)
+    after = "the loop came back" if back is not None else "the loop stayed down"
+    return (f"stacks (SIGUSR1, in the logs): {where or 'no node running'}; a parameter read"
+            f" of the simulator {answered}, then {after}")
 
 
 def _reception_note(before: dict[str, Any], after: dict[str, Any]) -> str:

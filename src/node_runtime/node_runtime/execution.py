@@ -13,7 +13,9 @@ nodes and shut the context down -- and return the process exit status:
   runtime logs it and goes on; either way it is logged and the status says so).
 
 ``-h``/``--help`` among the program's own arguments prints the usage (:mod:`.usage`) and
-returns 0 without starting anything. The code is written once against the seam's names
+returns 0 without starting anything. ``SIGUSR1`` prints the stack of every Python thread
+of the process to stderr (:func:`faulthandler.register`) and the process goes on: where a
+node that seems stuck is, without a debugger. The code is written once against the seam's names
 (``rt.init``, ``rt.SingleThreadedExecutor``, ``rt.ExternalShutdownException``,
 ``rt.try_shutdown``), so it runs unchanged on rclpy.
 """
@@ -21,8 +23,10 @@ returns 0 without starting anything. The code is written once against the seam's
 from __future__ import annotations
 
 import difflib
+import faulthandler
 import itertools
 import os
+import signal
 import sys
 import traceback
 from collections.abc import Callable, Sequence
@@ -35,7 +39,7 @@ from .error_lines import EXIT_FAILURE, one_line, print_error, zenoh_error_text
 from .selection import hold_choice_line, release_choice_line
 from .usage import usage_text, wants_help
 
-__all__ = ["override_source", "run_node", "run_nodes", "startup_failure"]
+__all__ = ["dump_stacks_on_sigusr1", "override_source", "run_node", "run_nodes", "startup_failure"]
 
 NodeFactory = Callable[[], Any]
 
@@ -61,6 +65,7 @@ def run_nodes(factories: Sequence[NodeFactory], args: Sequence[str] | None = Non
         print(usage_text(prog, factories, description))
         return 0
     hold_choice_line()  # a process that cannot start prints its one error line only
+    dump_stacks_on_sigusr1()
     try:
         rt.init(args=argv)
     except Exception as exc:
@@ -102,6 +107,15 @@ def run_nodes(factories: Sequence[NodeFactory], args: Sequence[str] | None = Non
         print_error(prog, f"{failed} callback(s) raised while spinning (logged above)")
         status = EXIT_FAILURE
     return status
+
+
+def dump_stacks_on_sigusr1() -> None:
+    """On ``SIGUSR1``, print every Python thread's stack to stderr and go on (where the
+    platform has the signal). The dump is written from the signal handler itself, so it
+    shows a thread that holds the interpreter or waits forever, and wakes nothing."""
+    if hasattr(signal, "SIGUSR1"):
+        faulthandler.register(signal.SIGUSR1, file=sys.stderr, all_threads=True,
+                              chain=False)
 
 
 def startup_failure(exc: BaseException, argv: Sequence[str], *,

@@ -108,3 +108,20 @@ def test_a_short_soak_reports_every_figure(repo_root: Path, tmp_path: Path,
     names = {"recorder", "controller", "scenario", "simulator", "router"}
     assert set(soak["rss_start_kb"]) == names and set(soak["rss_end_kb"]) == names, soak
     assert all(isinstance(v, int) and v > 0 for v in soak["rss_end_kb"].values()), soak
+
+
+def test_the_stall_note_finds_the_spinning_threads_frame(repo_root: Path) -> None:
+    sys.path.insert(0, str(repo_root / "benchmarks"))
+    try:
+        import fault_campaign
+    finally:
+        sys.path.remove(str(repo_root / "benchmarks"))
+    dump = ("Thread 0x00007f01 (most recent call first):\n"
+            '  File "/v/lib/threading.py", line 331 in wait\n\n'
+            "Current thread 0x00007f02 (most recent call first):\n"
+            '  File "/s/node_runtime/embedded/publisher.py", line 118 in publish\n'
+            '  File "/s/heli_sim/node.py", line 133 in _send\n'
+            '  File "/s/node_runtime/embedded/executor.py", line 140 in _spin_once\n')
+    assert fault_campaign._spinning_frame(dump) == \
+        'File "/s/node_runtime/embedded/publisher.py", line 118 in publish'
+    assert fault_campaign._spinning_frame(dump.split("\n\n")[0]) == "-"

@@ -93,6 +93,17 @@ def test_sigint_and_sigterm_shut_down_cleanly(procs) -> None:
     procs.wait_graph(lambda topics: "/chatter" not in topics, ("topic", "list"))
 
 
+def test_sigusr1_prints_every_thread_and_the_node_goes_on(procs) -> None:
+    talker = procs.node("talker", "-p", "period:=0.05")
+    talker.wait_for(r"Publishing: 'Hello World: 2'", timeout=15)
+    talker.popen.send_signal(signal.SIGUSR1)
+    talker.wait_for(r"File .*executor\.py", timeout=15)  # the spinning thread's frames
+    assert talker.matching(r"^(Current thread|Thread) 0x")
+    published = len(talker.matching(r"Publishing"))
+    talker.wait_for(rf"Publishing: 'Hello World: {published + 2}'", timeout=15)
+    assert talker.stop(signal.SIGINT) == 0
+
+
 def test_params_file_and_remaps(procs, tmp_path: Path) -> None:
     params = tmp_path / "talker.yaml"
     params.write_text(yaml.safe_dump({
