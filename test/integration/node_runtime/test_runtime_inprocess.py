@@ -336,3 +336,37 @@ def test_log_records_are_published_on_rosout(context, spin, capfd) -> None:
         ("speaker", Log.WARN, "hello rosout"), ("speaker.sub", Log.INFO, "from a child")]
     assert records[-2].file.endswith("test_runtime_inprocess.py") and records[-2].line > 0
     assert "[WARN]" in capfd.readouterr().err
+
+
+def test_a_held_rosout_writer_leaves_log_calls_free_and_counts_what_it_drops(
+        context, spin, capfd) -> None:
+    """The /rosout writer thread publishes; while it is held (here inside a TRANSIENT_LOCAL
+    publish, by the intra-process lock that publish takes), log calls return at once and
+    what does not fit in its queue is dropped and counted; afterwards the rest arrives,
+    in order."""
+    from node_runtime.embedded.rosout import CAPACITY
+
+    Log = get_message("rcl_interfaces/msg/Log")
+    speaker = Node("speaker", context=context, start_parameter_services=False)
+    reader = Node("reader", context=context, start_parameter_services=False,
+                  enable_rosout=False)
+    records = []
+    reader.create_subscription(Log, "/rosout", records.append, QoSProfile(
+        depth=2 * CAPACITY, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(reader)
+    writer = context.rosout
+    extra = 25
+    with context.intra_process.lock:
+        speaker.get_logger().info("record 0")  # the writer takes it and waits for the lock
+        deadline = time.monotonic() + 10
+        while writer.pending() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert writer.pending() == 0
+        for i in range(1, CAPACITY + extra + 1):
+            speaker.get_logger().info(f"record {i}")  # returns: the writer is not needed
+        assert writer.pending() == CAPACITY and writer.dropped == extra
+    assert writer.flush(10.0)
+    assert spin(executor, lambda: len(records) >= CAPACITY + 1, 10.0)
+    assert [r.msg for r in records] == [f"record {i}" for i in range(CAPACITY + 1)]
+    assert "the log writer is held up; records are dropped" in capfd.readouterr().err

@@ -26,6 +26,7 @@ from .exceptions import NotInitializedException
 from .intra_process import IntraProcess
 from .liveliness import EntityKind, Token, subscription_keyexpr
 from .logger import get_logger, set_default_level, set_logger_level
+from .rosout import RosoutWriter
 from .session import domain_id_from_env, init_zenoh_log, session_config
 
 if TYPE_CHECKING:
@@ -97,6 +98,8 @@ class Context:
         self.graph = GraphCache()
         #: Publishers and subscriptions of this context, for intra-process delivery.
         self.intra_process = IntraProcess()
+        #: Publishes the nodes' /rosout records off their callers' threads.
+        self.rosout = RosoutWriter()
         self.args = RosArgs()
         self.domain_id = 0
         self.zid = ""
@@ -224,6 +227,7 @@ class Context:
                 node.destroy_node()
             except Exception as exc:
                 _log.error(f"destroying node during shutdown failed: {exc!r}")
+        self.rosout.close()
         try:
             if self._graph_sub is not None:
                 self._graph_sub.undeclare()

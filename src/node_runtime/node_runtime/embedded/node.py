@@ -395,6 +395,8 @@ class Node:
             if self._destroyed:
                 return
             self._destroyed = True
+        if self._rosout_pub is not None:  # its last records first (bounded wait)
+            self._context.rosout.flush(1.0)
         entities: list[Endpoint | Timer] = [*self._publishers, *self._subscriptions,
                                             *self._services, *self._clients, *self._timers]
         for entity in entities:
@@ -457,7 +459,7 @@ class Node:
         self._in_rosout = True  # a failure below logs, which must not recurse
         try:
             file, _, line = caller.rpartition(":")
-            pub.publish(get_message("rcl_interfaces/msg/Log")(
+            self._context.rosout.submit(pub, get_message("rcl_interfaces/msg/Log")(
                 stamp=self._clock.now().to_msg(), level=int(severity), name=name,
                 msg=message, file=file, function="",
                 line=int(line) if line.isdigit() else 0))
