@@ -32,7 +32,6 @@ import argparse
 import os
 import re
 import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -43,6 +42,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from loopback import free_port
 from proc_stats import cpu_seconds, load_average
 
 PY = sys.executable
@@ -63,12 +63,6 @@ _LOG = re.compile(r"^\[(?:INFO|WARN|ERROR)\] \[(\d+\.\d+)\] \[([^\]]+)\]: (.*)$"
 
 def _met(ok: bool) -> str:
     return "met" if ok else "NOT met"
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Process:
@@ -114,7 +108,7 @@ class Graph:
 
     def __init__(self, directory: Path) -> None:
         self.dir = directory
-        port = _free_port()
+        port = free_port()
         from node_runtime.embedded.session import write_session_config_file
 
         config = write_session_config_file(directory / "session.json5",

@@ -24,20 +24,15 @@ import argparse
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from loopback import free_port
+
 TS_NS = 10_000_000
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _loopback(tmp: Path) -> tuple[subprocess.Popen[bytes], dict[str, str]]:
@@ -45,7 +40,7 @@ def _loopback(tmp: Path) -> tuple[subprocess.Popen[bytes], dict[str, str]]:
     processes that use it (own domain, its session configuration, the embedded runtime)."""
     from node_runtime.embedded.session import write_session_config_file
 
-    endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = subprocess.Popen([sys.executable, "-m", "node_runtime.router", "--listen",
                                endpoint], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     config = write_session_config_file(tmp / "session.json5", [endpoint],

@@ -43,7 +43,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import statistics
 import struct
 import subprocess
@@ -53,14 +52,10 @@ import threading
 import time
 from pathlib import Path
 
+from loopback import free_port
+
 HERE = Path(__file__).resolve()
 PAYLOAD_SIZE = 96  # bytes of the JointState CDR below (2 names, 2 positions, 2 velocities)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _joint_state(stamp_ns: int):
@@ -546,7 +541,7 @@ def main() -> int:
     import node_runtime.embedded as rt
     from node_runtime.embedded.session import router_config, write_session_config_file
 
-    port = _free_port()
+    port = free_port()
     tmp = Path(tempfile.mkdtemp(prefix="bench_runtime_"))
     config = write_session_config_file(tmp / "session.json5", [f"tcp/127.0.0.1:{port}"],
                                        listen=["tcp/127.0.0.1:0"])

@@ -86,7 +86,6 @@ import random
 import re
 import shutil
 import signal
-import socket
 import statistics
 import struct
 import subprocess
@@ -101,6 +100,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from loopback import free_port
 from proc_stats import cpu_seconds, load_average
 
 from heli_contract.topics import JOINT_NAMES
@@ -128,12 +128,6 @@ READY = {"controller": r"controller in (realtime|lockstep) mode",
          "recorder": r"recording \d+ topics",
          "simulator": r"sample 0 published",
          "scenario": None}
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 # -- processes -------------------------------------------------------------------------
@@ -521,7 +515,7 @@ class Graph:
         self.mode = mode
         self.domain_id = domain_id
         directory.mkdir(parents=True, exist_ok=True)
-        self.port = _free_port()
+        self.port = free_port()
         config = write_session_config_file(directory / "session.json5",
                                            [f"tcp/127.0.0.1:{self.port}"],
                                            listen=["tcp/127.0.0.1:0"])

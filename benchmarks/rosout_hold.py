@@ -31,21 +31,16 @@ import argparse
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from loopback import free_port
+
 TICK_S = 0.01
 HISTORY = 1000
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def node(kind: str, run_s: float, record_bytes: int) -> dict[str, float]:
@@ -153,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     from node_runtime.embedded.session import write_session_config_file
 
     with tempfile.TemporaryDirectory(prefix="rosout_hold-") as tmp:
-        port = _free_port()
+        port = free_port()
         config = write_session_config_file(Path(tmp) / "session.json5",
                                            [f"tcp/127.0.0.1:{port}"],
                                            listen=["tcp/127.0.0.1:0"])
@@ -173,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
             router = start("-m", "node_runtime.router", "--listen", f"tcp/127.0.0.1:{port}")
             assert router.stdout is not None
             router.stdout.readline()  # "zenoh_router: ready ..."
-            ports = {kind: _free_port() for kind in ("writer", "inline")}
+            ports = {kind: free_port() for kind in ("writer", "inline")}
             nodes = {}
             for kind, node_port in ports.items():
                 env["ZENOH_CONFIG_OVERRIDE"] = f'listen/endpoints=["tcp/127.0.0.1:{node_port}"]'

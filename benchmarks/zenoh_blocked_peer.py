@@ -23,11 +23,12 @@ from __future__ import annotations
 import argparse
 import json
 import queue
-import socket
 import subprocess
 import sys
 import threading
 import time
+
+from loopback import free_port
 
 RUN_S = 25.0
 
@@ -127,12 +128,6 @@ def reader(port: int, kind: str, block_s: float) -> dict[str, float]:
             "other_received_while_blocked": other_during_block[1] - other_during_block[0]}
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _run(role: str, kind: str, port: int, block_s: float) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, __file__, "--role", role, "--kind", kind,
                              "--port", str(port), "--block-s", str(block_s)],
@@ -154,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(reader(args.port, args.kind, args.block_s)))
         return 0
     for kind in ("put", "reply"):
-        port = _free_port()
+        port = free_port()
         send = _run("sender", kind, port, args.block_s)
         time.sleep(1.0)
         read = _run("reader", kind, port, args.block_s)
