@@ -15,8 +15,8 @@ nodes and shut the context down -- and return the process exit status:
 ``-h``/``--help`` among the program's own arguments prints the usage (:mod:`.usage`) and
 returns 0 without starting anything. ``SIGUSR1`` prints the stack of every Python thread
 of the process to stderr (:func:`faulthandler.register`) and the process goes on: where a
-node that seems stuck is, without a debugger. The code is written once against the seam's names
-(``rt.init``, ``rt.SingleThreadedExecutor``, ``rt.ExternalShutdownException``,
+node that seems stuck is, without a debugger. The code is written once against the seam's
+names (``rt.init``, ``rt.SingleThreadedExecutor``, ``rt.ExternalShutdownException``,
 ``rt.try_shutdown``), so it runs unchanged on rclpy.
 """
 

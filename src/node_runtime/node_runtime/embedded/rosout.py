@@ -5,7 +5,7 @@ A node's ``/rosout`` publisher is TRANSIENT_LOCAL (rcl's rosout profile), which 
 an advanced publisher with a cache. While that cache answers a late joiner's or a
 recovering subscriber's query, its ``put`` waits; when the querying peer has stopped
 reading, the wait lasts until Zenoh gives up on that peer (``wait_before_close``, 5 s), and
-it can happen again at the next query (``benchmarks/zenoh_blocked_peer.py`` measures it).
+it can happen again at the next query (``benchmarks/rosout_hold.py`` shows it).
 Published inline, a warning logged by a control loop would hold that loop as long. Here the
 caller only queues the record (up to :data:`CAPACITY`; beyond, records are dropped and
 counted, and the first drop of a run of them is said on stderr); one thread per Context
