@@ -7,7 +7,7 @@ Two nodes of the embedded runtime (on a router, in a domain of their own) each r
 records in their history (a full rcl rosout cache):
 
 * ``writer`` logs through its logger, as every node does: the record goes to ``/rosout``
-  through the Context's writer thread (``node_runtime/embedded/rosout.py``);
+  through the Context's writer thread (``node_runtime/embedded/send_queue.py``);
 * ``inline`` publishes the same ``rcl_interfaces/Log`` message from the timer callback on a
   TRANSIENT_LOCAL publisher of its own (``/inline_rosout``, depth 1000): what a log call
   does when it publishes in the caller's thread.
@@ -46,7 +46,7 @@ HISTORY = 1000
 def node(kind: str, run_s: float, record_bytes: int) -> dict[str, float]:
     """A node that ticks at 100 Hz and logs every 10th tick (``kind``: writer or inline)."""
     import node_runtime as rt
-    from node_runtime.embedded.rosout import CAPACITY
+    from node_runtime.embedded.send_queue import ROSOUT_CAPACITY as CAPACITY
 
     rt.init(args=["rosout_hold"])
     n = rt.Node(f"{kind}_node")
@@ -86,7 +86,7 @@ def node(kind: str, run_s: float, record_bytes: int) -> dict[str, float]:
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.1)
     writer = n._context.rosout
-    dropped, held = writer.dropped, writer.longest_publish_s
+    dropped, held = writer.dropped, writer.longest_send_s
     n.destroy_node()
     rt.try_shutdown()
     return {"longest_gap_s": max(gaps), "ticks": ticks[0],

@@ -344,7 +344,7 @@ def test_a_held_rosout_writer_leaves_log_calls_free_and_counts_what_it_drops(
     publish, by the intra-process lock that publish takes), log calls return at once and
     what does not fit in its queue is dropped and counted; afterwards the rest arrives,
     in order."""
-    from node_runtime.embedded.rosout import CAPACITY
+    from node_runtime.embedded.send_queue import ROSOUT_CAPACITY as CAPACITY
 
     Log = get_message("rcl_interfaces/msg/Log")
     speaker = Node("speaker", context=context, start_parameter_services=False)
@@ -369,4 +369,35 @@ def test_a_held_rosout_writer_leaves_log_calls_free_and_counts_what_it_drops(
     assert writer.flush(10.0)
     assert spin(executor, lambda: len(records) >= CAPACITY + 1, 10.0)
     assert [r.msg for r in records] == [f"record {i}" for i in range(CAPACITY + 1)]
-    assert "the log writer is held up; records are dropped" in capfd.readouterr().err
+    assert "rosout-writer: held up; log records are dropped" in capfd.readouterr().err
+
+
+def test_a_held_reply_thread_leaves_the_servers_executor_free(context, spin) -> None:
+    """Service replies are sent by the Context's reply thread: while it is held (here by a
+    send of the test's own, queued first), the server's executor still runs the callbacks
+    and its timers; the replies follow, in order, once it is free."""
+    server = Node("server", context=context, start_parameter_services=False)
+    caller = Node("caller", context=context, start_parameter_services=False)
+    served = []
+
+    def add(req, res):
+        served.append(req.a)
+        res.sum = req.a + req.b
+        return res
+
+    server.create_service(AddTwoInts, "add_two_ints", add)
+    ticks = []
+    server.create_timer(0.01, lambda: ticks.append(1))
+    client = caller.create_client(AddTwoInts, "add_two_ints")
+    assert client.wait_for_service(3.0)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(server)
+    executor.add_node(caller)
+    release = threading.Event()
+    assert context.replies.submit(lambda: release.wait(30))
+    futures = [client.call_async(AddTwoInts.Request(a=i, b=1)) for i in range(3)]
+    assert spin(executor, lambda: len(served) == 3 and len(ticks) >= 5, 10.0)
+    assert not any(f.done() for f in futures)  # their replies wait behind the held send
+    release.set()
+    assert spin(executor, lambda: all(f.done() for f in futures), 10.0)
+    assert [f.result().sum for f in futures] == [1, 2, 3]

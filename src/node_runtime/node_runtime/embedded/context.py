@@ -26,7 +26,7 @@ from .exceptions import NotInitializedException
 from .intra_process import IntraProcess
 from .liveliness import EntityKind, Token, subscription_keyexpr
 from .logger import get_logger, set_default_level, set_logger_level
-from .rosout import RosoutWriter
+from .send_queue import REPLY_CAPACITY, ROSOUT_CAPACITY, SendQueue
 from .session import domain_id_from_env, init_zenoh_log, session_config
 
 if TYPE_CHECKING:
@@ -98,8 +98,10 @@ class Context:
         self.graph = GraphCache()
         #: Publishers and subscriptions of this context, for intra-process delivery.
         self.intra_process = IntraProcess()
-        #: Publishes the nodes' /rosout records off their callers' threads.
-        self.rosout = RosoutWriter()
+        #: Publishes the nodes' /rosout records, and sends their services' replies, off
+        #: the executor (either can wait on a peer: :mod:`.send_queue`).
+        self.rosout = SendQueue("rosout-writer", "log records", ROSOUT_CAPACITY)
+        self.replies = SendQueue("service-replies", "service replies", REPLY_CAPACITY)
         self.args = RosArgs()
         self.domain_id = 0
         self.zid = ""
@@ -228,6 +230,7 @@ class Context:
             except Exception as exc:
                 _log.error(f"destroying node during shutdown failed: {exc!r}")
         self.rosout.close()
+        self.replies.close()
         try:
             if self._graph_sub is not None:
                 self._graph_sub.undeclare()

@@ -14,6 +14,7 @@ executor a small protocol: ``liveliness_token``, ``wake``, ``has_executor``,
 from __future__ import annotations
 
 import copy
+import functools
 import threading
 import weakref
 from collections.abc import Callable
@@ -459,10 +460,11 @@ class Node:
         self._in_rosout = True  # a failure below logs, which must not recurse
         try:
             file, _, line = caller.rpartition(":")
-            self._context.rosout.submit(pub, get_message("rcl_interfaces/msg/Log")(
+            record = get_message("rcl_interfaces/msg/Log")(
                 stamp=self._clock.now().to_msg(), level=int(severity), name=name,
                 msg=message, file=file, function="",
-                line=int(line) if line.isdigit() else 0))
+                line=int(line) if line.isdigit() else 0)
+            self._context.rosout.submit(functools.partial(_publish_if_alive, pub, record))
         except Exception:  # logging must never take a node down
             pass
         finally:
@@ -770,3 +772,8 @@ class Node:
     def __repr__(self) -> str:
         return f"Node({self.get_fully_qualified_name()!r})"
 
+
+def _publish_if_alive(publisher: Publisher, message: Message) -> None:
+    """A queued /rosout record: published unless its node has been destroyed since."""
+    if not publisher.destroyed:
+        publisher.publish(message)

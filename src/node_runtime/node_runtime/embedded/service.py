@@ -2,13 +2,16 @@
 
 A complete Zenoh queryable on the service's key expression. Queries wait, undecoded, until
 the executor runs the callback; the reply goes to the service's key expression with the
-request's sequence number and client GID and a fresh timestamp. Malformed or oversized
-requests are counted (``stats``) and dropped.
+request's sequence number and client GID and a fresh timestamp. It is sent by the
+Context's reply thread (:mod:`.send_queue`: a reply waits while the client takes no data),
+in the order the callbacks ran. Malformed or oversized requests are counted (``stats``)
+and dropped.
 """
 
 from __future__ import annotations
 
 import collections
+import functools
 import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -24,6 +27,14 @@ if TYPE_CHECKING:
     from .node import Node
 
 __all__ = ["Service", "service_type_name"]
+
+
+def _reply(query: Any, keyexpr: str, payload: bytes, attachment: bytes) -> None:
+    """Send one reply and finish the query (the reply thread runs this)."""
+    try:
+        query.reply(keyexpr, payload, attachment=attachment)
+    finally:
+        query.drop()
 
 
 def service_type_name(srv_type: Any) -> str:
@@ -100,12 +111,16 @@ class Service(Endpoint):
                     f"service callback of {self._name} returned {type(response).__name__}, "
                     f"not {self._type_name} Response; no reply sent")
                 return True
-            query.reply(self._keyexpr, serialize(response),
-                        attachment=att.encode(info.sequence_number, time.time_ns(),
-                                              info.source_gid))
+            reply = serialize(response)
+            reply_attachment = att.encode(info.sequence_number, time.time_ns(),
+                                          info.source_gid)
+            if self._context.replies.submit(functools.partial(
+                    _reply, query, self._keyexpr, reply, reply_attachment)):
+                query = None  # the reply thread drops it
             return True
         finally:
-            query.drop()
+            if query is not None:
+                query.drop()
 
     def destroy(self) -> None:
         """Undeclare the queryable and token; queries still queued are dropped unanswered."""
