@@ -64,7 +64,7 @@ def node(kind: str, run_s: float, record_bytes: int) -> dict[str, float]:
 
     for i in range(HISTORY):
         log(f"history record {i}: " + "h" * record_bytes)
-    n._context.rosout.flush(10.0)  # the writer's history is published before the run
+    n.context.rosout.flush(10.0)  # the writer's history is published before the run
     gaps: list[float] = []
     last = [time.monotonic()]
     ticks = [0]
@@ -85,7 +85,7 @@ def node(kind: str, run_s: float, record_bytes: int) -> dict[str, float]:
     end = time.monotonic() + run_s
     while time.monotonic() < end:
         executor.spin_once(timeout_sec=0.1)
-    writer = n._context.rosout
+    writer = n.context.rosout
     dropped, held = writer.dropped, writer.longest_send_s
     n.destroy_node()
     rt.try_shutdown()

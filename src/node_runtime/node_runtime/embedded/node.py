@@ -119,7 +119,6 @@ class Node:
         self._remaps = [r for src in sources for r in src.remaps]
         self._enclave = next((s.enclave for s in sources if s.enclave), "/")
         self._rosout_pub: Publisher | None = None
-        self._in_rosout = False
         self._logger = RcutilsLogger(
             (namespace.strip("/").replace("/", ".") + "." if namespace != "/" else "")
             + name, sink=self._publish_rosout if enable_rosout else None)
@@ -455,9 +454,8 @@ class Node:
 
     def _publish_rosout(self, severity: int, name: str, message: str, caller: str) -> None:
         pub = self._rosout_pub
-        if pub is None or pub.destroyed or self._in_rosout:
+        if pub is None or pub.destroyed:
             return
-        self._in_rosout = True  # a failure below logs, which must not recurse
         try:
             file, _, line = caller.rpartition(":")
             record = get_message("rcl_interfaces/msg/Log")(
@@ -467,8 +465,6 @@ class Node:
             self._context.rosout.submit(functools.partial(_publish_if_alive, pub, record))
         except Exception:  # logging must never take a node down
             pass
-        finally:
-            self._in_rosout = False
 
     def _on_clock(self, msg: Message) -> None:
         self._clock.set_ros_time_override(Time.from_msg(msg.clock))
