@@ -270,6 +270,36 @@ def test_sim_time_timer_is_driven_by_clock_messages(context, spin) -> None:
     assert sim.get_clock().now().nanoseconds > 1_000_000_000_000_000_000
 
 
+def test_a_subclass_callback_named_on_clock_leaves_the_time_source_alone(context, spin) -> None:
+    """A node subclass with its own ``_on_clock`` for ``/clock`` (scenario_node has one):
+    its callback runs once per message and the node's clock still follows ``/clock``."""
+    seen = []
+
+    class ClockWatcher(Node):
+        def __init__(self) -> None:
+            super().__init__("clock_watcher", context=context, start_parameter_services=False,
+                             parameter_overrides=[Parameter("use_sim_time", value=True)])
+            self.create_subscription(ClockMsg, "/clock", self._on_clock, 10)
+
+        def _on_clock(self, msg) -> None:
+            seen.append(Time.from_msg(msg.clock).nanoseconds)
+
+    watcher = ClockWatcher()
+    source = Node("clock_source", context=context, start_parameter_services=False)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(watcher)
+    executor.add_node(source)
+    pub = source.create_publisher(ClockMsg, "/clock", 10)
+    _wait_matched(executor, pub, spin, n=2)       # the time source's and the node's own
+    for step in (1, 2, 3):
+        pub.publish(ClockMsg(clock=Time(nanoseconds=step * 10_000_000).to_msg()))
+    assert spin(executor, lambda: watcher.get_clock().now().nanoseconds == 30_000_000
+                and len(seen) >= 3, 3.0)
+    for _ in range(5):
+        executor.spin_once(timeout_sec=0.01)
+    assert seen == [10_000_000, 20_000_000, 30_000_000]
+
+
 def test_timers_on_another_nodes_clock_hold_no_reference_after_destroy(context, spin) -> None:
     """A node's timers on another node's sim clock wake it when that clock moves: one
     wake-up per clock however many timers, and none left once the node is destroyed."""

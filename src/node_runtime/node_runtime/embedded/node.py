@@ -445,7 +445,7 @@ class Node:
     def _set_sim_time(self, enabled: bool) -> None:
         if enabled and self._clock_sub is None:
             self._clock_sub = self.create_subscription(
-                get_message("rosgraph_msgs/msg/Clock"), "/clock", self._on_clock,
+                get_message("rosgraph_msgs/msg/Clock"), "/clock", self.__on_clock,
                 QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         elif not enabled and self._clock_sub is not None:
             self._clock_sub.destroy()
@@ -466,7 +466,9 @@ class Node:
         except Exception:  # logging must never take a node down
             pass
 
-    def _on_clock(self, msg: Message) -> None:
+    def __on_clock(self, msg: Message) -> None:
+        """The time source: ``/clock`` sets the node's clock. Name-mangled, so that a
+        subclass's own ``_on_clock`` (rclpy's Node has none) cannot replace it."""
         self._clock.set_ros_time_override(Time.from_msg(msg.clock))
 
     # -- parameters ---------------------------------------------------------------------
