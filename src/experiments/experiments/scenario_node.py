@@ -38,7 +38,7 @@ from experiments.scenario_node_parameters import (
 )
 from experiments.scenario_pacing import MODES, ScenarioPacer
 from heli_contract.topics import CLOCK, DIAGNOSTICS, DISTURBANCE, SETPOINT
-from heli_nodes.messages import make_float_array, make_joint_state, stamp_ns
+from heli_nodes.messages import ReusedFloatArray, ReusedJointState, stamp_ns
 from heli_nodes.parameters import parameter_specs
 from heli_nodes.qos import qos_profile
 
@@ -89,6 +89,8 @@ class ScenarioNode(rt.Node):
             rt.get_message(SETPOINT.type), SETPOINT.name, qos_profile(SETPOINT.qos))
         self.disturbance_pub = self.create_publisher(
             rt.get_message(DISTURBANCE.type), DISTURBANCE.name, qos_profile(DISTURBANCE.qos))
+        self._setpoint_msg = ReusedJointState()  # updated in place per sample (publish copies)
+        self._disturbance_msg = ReusedFloatArray()
         self.create_subscription(rt.get_message(CLOCK.type), CLOCK.name, self._on_clock,
                                  qos_profile(CLOCK.qos))
         self.client: Any = None
@@ -199,8 +201,8 @@ class ScenarioNode(rt.Node):
 
     def _publish(self, k: int) -> None:
         ns = k * self._ts_ns
-        self.setpoint_pub.publish(make_joint_state(ns, self.player.setpoint_at(k)))
-        self.disturbance_pub.publish(make_float_array(ns, self.player.disturbance_at(k)))
+        self.setpoint_pub.publish(self._setpoint_msg(ns, self.player.setpoint_at(k)))
+        self.disturbance_pub.publish(self._disturbance_msg(ns, self.player.disturbance_at(k)))
 
     def _send_change(self, k: int) -> None:
         srv = rt.get_service("rcl_interfaces/srv/SetParametersAtomically")

@@ -39,8 +39,8 @@ from heli_contract.validation import FieldError, is_sequence
 from heli_nodes.controller_loop import MODES, Answer, ControllerLoop
 from heli_nodes.messages import (
     MessageError,
-    make_diagnostic_array,
-    make_float_array,
+    ReusedDiagnosticArray,
+    ReusedFloatArray,
     read_joint_state,
 )
 from heli_nodes.parameters import parameter_specs
@@ -154,6 +154,8 @@ class ControllerNode(rt.Node):
             Float64MultiArray, MOTOR_VOLTAGES.name, qos_profile(MOTOR_VOLTAGES.qos))
         self._diagnostics = self.create_publisher(
             DiagnosticArray, DIAGNOSTICS.name, qos_profile(DIAGNOSTICS.qos))
+        self._command_msg = ReusedFloatArray()
+        self._diagnostics_msg = ReusedDiagnosticArray()
         self._states = self.create_subscription(
             JointState, JOINT_STATES.name, self._on_joint_states, qos_profile(JOINT_STATES.qos))
         self._setpoints = self.create_subscription(
@@ -194,12 +196,12 @@ class ControllerNode(rt.Node):
     def _send(self, answer: Answer | None) -> None:
         if answer is None:
             return
-        self._commands.publish(make_float_array(answer.stamp_ns, answer.command.tolist()))
+        self._commands.publish(self._command_msg(answer.stamp_ns, answer.command.tolist()))
         status = encode_status(answer.diagnostics, self.get_name())
         if answer.warning:
             status = dataclasses.replace(status, level=LEVEL_WARN,
                                          message=f"{status.message}; {answer.warning}")
-        self._diagnostics.publish(make_diagnostic_array(answer.stamp_ns, [status]))
+        self._diagnostics.publish(self._diagnostics_msg(answer.stamp_ns, status))
 
     def _log_drop(self, topic: str, reason: str) -> None:
         """Log a dropped message, at most once per topic every ``log_throttle`` s."""

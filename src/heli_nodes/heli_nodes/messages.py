@@ -10,6 +10,14 @@ joint names ``[pitch, yaw]`` in order) and raise :class:`MessageError` with the 
 the receiving node counts, drops and reports it and holds its last good value. The
 ``make_*`` functions build the runtime's message classes (``node_runtime.msg``),
 default-constructed and assigned field by field, as rclpy messages are.
+
+A node that publishes one of these every sample keeps a ``Reused*`` object per topic:
+called like the ``make_*`` function, it returns one message object, built on the first
+call and then updated in place (only the fields that carry the sample). Publishing
+serialises the message, or copies it for a subscriber in the same process, before
+``publish`` returns (rclpy's and the embedded runtime's publishers alike), so the next
+sample's update cannot reach a message already published; the returned message is only
+for handing to ``publish``.
 """
 
 from __future__ import annotations
@@ -30,6 +38,9 @@ __all__ = [
     "ArraySample",
     "JointSample",
     "MessageError",
+    "ReusedDiagnosticArray",
+    "ReusedFloatArray",
+    "ReusedJointState",
     "make_diagnostic_array",
     "make_float_array",
     "make_joint_state",
@@ -181,3 +192,72 @@ def make_diagnostic_array(ns: int, statuses: Sequence[StatusFields]) -> Any:
         out.append(status)
     msg.status = out
     return msg
+
+
+class ReusedJointState:
+    """:func:`make_joint_state` for a publisher of one sample after another: one
+    ``JointState``, its stamp, positions and velocities updated in place."""
+
+    def __init__(self) -> None:
+        self._msg: Any = None
+
+    def __call__(self, ns: int, position: Sequence[float],
+                 velocity: Sequence[float] | None = None) -> Any:
+        msg = self._msg
+        if msg is None or (velocity is None) != (len(msg.velocity) == 0):
+            msg = self._msg = make_joint_state(ns, position, velocity)
+            return msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
+        msg.position = [float(position[0]), float(position[1])]
+        if velocity is not None:
+            msg.velocity = [float(velocity[0]), float(velocity[1])]
+        return msg
+
+
+class ReusedFloatArray:
+    """:func:`make_float_array` for a publisher of one sample after another: one
+    ``Float64MultiArray``, its stamp label and values updated in place."""
+
+    def __init__(self) -> None:
+        self._msg: Any = None
+
+    def __call__(self, ns: int | None, values: Sequence[float]) -> Any:
+        msg = self._msg
+        if msg is None or (ns is None) != (len(msg.layout.dim) == 0):
+            msg = self._msg = make_float_array(ns, values)
+            return msg
+        if ns is not None:
+            msg.layout.dim[0].label = stamp_label(ns)
+        msg.data = [float(values[0]), float(values[1])]
+        return msg
+
+
+class ReusedDiagnosticArray:
+    """:func:`make_diagnostic_array` of one status for a publisher of one sample after
+    another: one ``DiagnosticArray``, rebuilt when the status's name, hardware id or keys
+    (in order) change, else its stamp, level, message and values updated in place."""
+
+    def __init__(self) -> None:
+        self._msg: Any = None
+        self._status: Any = None
+        self._entries: list[Any] = []
+        self._shape: tuple[Any, ...] = ()
+
+    def __call__(self, ns: int, fields: StatusFields) -> Any:
+        if (fields.name, fields.hardware_id, len(fields.values)) == self._shape:
+            for kv, (key, text) in zip(self._entries, fields.values, strict=True):
+                if kv.key != key:
+                    break
+                kv.value = text
+            else:
+                msg, status = self._msg, self._status
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns),
+                                                                        1_000_000_000)
+                status.level = bytes([fields.level])
+                status.message = fields.message
+                return msg
+        msg = self._msg = make_diagnostic_array(ns, [fields])
+        self._status = msg.status[0]
+        self._entries = list(self._status.values)
+        self._shape = (fields.name, fields.hardware_id, len(fields.values))
+        return msg

@@ -35,8 +35,8 @@ from heli_contract.topics import (
 from heli_contract.validation import FieldError
 from heli_nodes.messages import (
     MessageError,
+    ReusedJointState,
     make_diagnostic_array,
-    make_joint_state,
     read_float_array,
 )
 from heli_nodes.parameters import parameter_specs
@@ -102,6 +102,8 @@ class HeliSimNode(rt.Node):
         self._clock_pub = self.create_publisher(Clock, CLOCK.name, qos_profile(CLOCK_QOS))
         self._state_pub = self.create_publisher(JointState, JOINT_STATES.name, control)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name, control)
+        self._clock_msg = Clock()  # both updated in place every sample (publish copies)
+        self._state_msg = ReusedJointState()
         self._command_sub = self.create_subscription(
             Float64MultiArray, MOTOR_VOLTAGES.name, self._on_command, control)
         self._disturbance_sub = self.create_subscription(  # lookahead samples in flight
@@ -128,11 +130,11 @@ class HeliSimNode(rt.Node):
     def _send(self, sample: Sample) -> None:
         """Publish ``clock(t_k)`` (when enabled) and ``joint_states(k)``."""
         if self._publish_clock:
-            msg = Clock()
+            msg = self._clock_msg
             msg.clock.sec, msg.clock.nanosec = divmod(sample.stamp_ns, _NS)
             self._clock_pub.publish(msg)
-        self._state_pub.publish(make_joint_state(sample.stamp_ns, sample.position,
-                                                 sample.velocity))
+        self._state_pub.publish(self._state_msg(sample.stamp_ns, sample.position,
+                                                sample.velocity))
 
     def _on_diagnostics(self) -> None:
         status = self._reporter.report(self._loop)

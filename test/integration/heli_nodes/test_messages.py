@@ -128,3 +128,42 @@ def test_qos_profiles_of_the_contract():
     assert control.reliability == rt.ReliabilityPolicy.RELIABLE
     assert control.durability == rt.DurabilityPolicy.VOLATILE
     assert qos_profile(CLOCK_QOS).reliability == rt.ReliabilityPolicy.BEST_EFFORT
+
+
+def test_reused_messages_equal_fresh_ones_sample_after_sample():
+    """Each ``Reused*`` call gives the message its ``make_*`` function would build,
+    whatever the previous call was (one object, updated in place or rebuilt)."""
+    from heli_contract.diagnostics import encode_status
+    from heli_nodes.messages import (
+        ReusedDiagnosticArray,
+        ReusedFloatArray,
+        ReusedJointState,
+        make_diagnostic_array,
+    )
+
+    joint, floats, diag = ReusedJointState(), ReusedFloatArray(), ReusedDiagnosticArray()
+    calls = [(10, [0.1, 0.2], [0.3, 0.4]), (20, [-0.5, 0.6], [0.7, -0.8]),
+             (30, [1.0, 2.0], None), (40, [3.0, 4.0], None), (50, [0.0, 0.1], [0.2, 0.3])]
+    for ns, position, velocity in calls:
+        msg = joint(ns, position, velocity)
+        assert msg == make_joint_state(ns, position, velocity)
+        assert serialize(msg) == serialize(make_joint_state(ns, position, velocity))
+    for ns, values in [(10, [1.0, 2.0]), (20, [3.0, -4.0]), (None, [5.0, 6.0]),
+                       (30, [7.0, 8.0])]:
+        assert floats(ns, values) == make_float_array(ns, values)
+    first = {"solver_status": "solved", "requested_v_mp": 18.25, "fallbacks": 0}
+    steps = [(10, first, "epsac"),
+             (20, {**first, "requested_v_mp": -1.5, "fallbacks": 2}, "epsac"),  # WARN
+             (30, {**first, "solver_status": "clipped"}, "epsac"),
+             (40, {"fallbacks": 0, "solver_status": "solved", "requested_v_mp": 1.0},
+              "epsac"),                                                  # keys reordered
+             (50, {**first, "extra": 1}, "epsac"),                       # one key more
+             (60, first, "lqr")]                                         # another name
+    held = []
+    for ns, diagnostics, node in steps:
+        fields = encode_status(diagnostics, node)
+        msg = diag(ns, fields)
+        fresh = make_diagnostic_array(ns, [fields])
+        assert msg == fresh and serialize(msg) == serialize(fresh)
+        held.append(serialize(msg))
+    assert len(set(held)) == len(steps)

@@ -125,10 +125,12 @@ class SingleThreadedExecutor:
         wait: float | None = None
         for node in self._node_order:
             for timer in node.timer_entities:
-                if timer.is_ready():
+                t = timer.readiness()
+                if t is None:
+                    continue
+                if t == 0.0:
                     return timer, 0.0
-                t = timer.wall_timeout()
-                if t is not None and (wait is None or t < wait):
+                if wait is None or t < wait:
                     wait = t
         return None, wait
 

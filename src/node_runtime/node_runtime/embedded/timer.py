@@ -87,6 +87,24 @@ class Timer:
             return None  # sim time: woken by the clock subscription
         return max(0.0, (self._next_call_ns - self._clock.now_ns()) / 1e9)
 
+    def readiness(self) -> float | None:
+        """:meth:`is_ready` and :meth:`wall_timeout` from one reading of the clock (what the
+        executor polls): 0.0 when ready, else the seconds of wall time before it can be
+        due, or None when that is unknown (sim time) or it never will be (canceled)."""
+        if self._canceled or self._destroyed:
+            return None
+        clock = self._clock
+        now = clock.now_ns()
+        if now < self._last_call_ns:  # clock went backwards: restart from now
+            self._last_call_ns = now
+            self._next_call_ns = now + self._period_ns
+        left = self._next_call_ns - now
+        if left <= 0:
+            return 0.0
+        if isinstance(clock, ROSClock) and clock.ros_time_is_active:
+            return None  # sim time: woken by the clock subscription
+        return left / 1e9
+
     def _call(self) -> None:
         now = self._clock.now_ns()
         self._last_call_ns = now
