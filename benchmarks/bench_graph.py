@@ -143,6 +143,7 @@ class Graph:
         self.executor = rt.SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self._count = 0
+        self._procs: list[Process] = []
 
     def _on_diagnostics(self, msg: Any) -> None:
         self._statuses += [{kv.key: kv.value for kv in status.values}
@@ -163,7 +164,7 @@ class Graph:
         while not done():
             if time.monotonic() > deadline:
                 raise RuntimeError(f"{what}: not within {timeout} s; {proc.log.name}:\n"
-                                   + proc.text()[-2000:])
+                                   + proc.text()[-2000:] + self._stacks())
             self.executor.spin_once(timeout_sec=0.05)
             if every is not None:
                 every()
@@ -185,8 +186,26 @@ class Graph:
 
     def start(self, name: str, *args: str) -> Process:
         self._count += 1
-        return Process([PY, "-m", "node_runtime.cli", "run", *args], self.env,
+        proc = Process([PY, "-m", "node_runtime.cli", "run", *args], self.env,
                        self.dir / f"{self._count:02d}-{name}.log")
+        self._procs.append(proc)
+        return proc
+
+    def _stacks(self) -> str:
+        """Every running node's Python thread stacks (SIGUSR1: the node runner prints them
+        and goes on), from the end of its log: where a node was when a wait ran out."""
+        running = [(proc, proc.log.stat().st_size) for proc in self._procs
+                   if proc.popen.poll() is None]
+        for proc, _ in running:
+            proc.popen.send_signal(signal.SIGUSR1)
+        time.sleep(1.0)
+        parts = []
+        for proc, size in running:
+            with proc.log.open("rb") as f:
+                f.seek(size)
+                parts.append(f"\n--- {proc.log.name}, stacks (SIGUSR1):\n"
+                             + f.read().decode(errors="replace")[-4000:])
+        return "".join(parts)
 
     def close(self) -> None:
         self.executor.shutdown()
