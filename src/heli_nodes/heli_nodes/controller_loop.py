@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import bisect
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -50,6 +50,22 @@ COUNTERS: tuple[str, ...] = (
 )
 
 
+class _Once:
+    """A value made on first call, then kept."""
+
+    __slots__ = ("_make", "_value")
+
+    def __init__(self, make: Callable[[], dict[str, Any]]) -> None:
+        self._make: Callable[[], dict[str, Any]] | None = make
+        self._value: dict[str, Any] | None = None
+
+    def __call__(self) -> dict[str, Any]:
+        if self._make is not None:
+            self._value, self._make = self._make(), None
+        assert self._value is not None
+        return self._value
+
+
 @dataclass(frozen=True)
 class Answer:
     """The command answering one sample, and what to publish with it.
@@ -57,9 +73,6 @@ class Answer:
     Attributes:
         stamp_ns: ``t_k`` of the state answered, ns (the stamp of both messages).
         command: ``[V_mp, V_my]``, V.
-        diagnostics: The controller's ``diagnostics.as_dict()`` of the step, then the
-            node's keys: ``mode``, ``setpoint_<joint>`` (the setpoint used, rad), the
-            :data:`COUNTERS` and ``last_drop`` (the last dropped message's reason).
         warning: Why this answer is published at WARN level (a message dropped within
             the last ``warn_samples`` answers), or ``""``.
         repeated: A cached answer sent again, without a step.
@@ -67,9 +80,19 @@ class Answer:
 
     stamp_ns: int
     command: FloatArray
-    diagnostics: dict[str, Any]
     warning: str
     repeated: bool
+    _diagnostics: Callable[[], dict[str, Any]] = field(repr=False, compare=False)
+
+    @property
+    def diagnostics(self) -> dict[str, Any]:
+        """The controller's ``diagnostics.as_dict()`` of the step, then the node's keys:
+        ``mode``, ``setpoint_<joint>`` (the setpoint used, rad), the :data:`COUNTERS` and
+        ``last_drop`` (the last dropped message's reason), as they were when the answer
+        was given. Made on first read, so that a node can publish the command before
+        building them (the loop fixes the step's controller diagnostics before the
+        controller steps again)."""
+        return self._diagnostics()
 
 
 @dataclass(frozen=True)
@@ -85,7 +108,7 @@ class _Step:
 
     stamp_ns: int
     command: FloatArray
-    controller_diagnostics: dict[str, Any]
+    controller_diagnostics: _Once  # the controller's as_dict() of this step, made once
     setpoint: FloatArray
 
 
@@ -158,6 +181,13 @@ class ControllerLoop:
         self._pending = state
         return self._answer_pending()
 
+    def reconfigure(self, **changes: Any) -> None:
+        """``controller.reconfigure(**changes)``, the last step's diagnostics fixed first
+        (a repeated answer still reports the step as it was)."""
+        if self._last is not None:
+            self._last.controller_diagnostics()
+        self.controller.reconfigure(**changes)
+
     def dropped(self, topic: str, reason: str) -> None:
         """Count a message of ``topic`` (``joint_states`` or ``setpoint``) dropped for
         ``reason``; the next ``warn_samples`` answers warn."""
@@ -183,23 +213,32 @@ class ControllerLoop:
         return self._step(state, setpoint)
 
     def _step(self, state: _State, setpoint: FloatArray) -> Answer | None:
+        if self._last is not None:
+            self._last.controller_diagnostics()  # fixed before the controller moves on
+        controller = self.controller
         try:
-            command = np.asarray(self.controller.step(state.measurement, setpoint), float)
+            command = np.asarray(controller.step(state.measurement, setpoint), float)
         except ValueError as err:  # the controller's own check of its input
             self.dropped("joint_states", f"the controller refused it: {err}")
             return None
         self.counters["answered"] += 1
         self._last = _Step(state.stamp_ns, command,
-                           dict(self.controller.diagnostics.as_dict()), setpoint)
+                           _Once(lambda: dict(controller.diagnostics.as_dict())), setpoint)
         return self._publish(self._last, repeated=False)
 
     def _publish(self, step: _Step, *, repeated: bool) -> Answer:
-        diagnostics = dict(step.controller_diagnostics)
-        diagnostics["mode"] = self.mode
+        own: dict[str, Any] = {"mode": self.mode}
         for name, value in zip(JOINT_NAMES, step.setpoint, strict=True):
-            diagnostics[f"setpoint_{name}"] = float(value)
-        diagnostics.update(self.counters)
-        diagnostics["last_drop"] = self.last_drop
+            own[f"setpoint_{name}"] = float(value)
+        own.update(self.counters)
+        own["last_drop"] = self.last_drop
         warning = self.last_drop if self._warn_left > 0 else ""
         self._warn_left = max(self._warn_left - 1, 0)
-        return Answer(step.stamp_ns, step.command.copy(), diagnostics, warning, repeated)
+        of_controller = step.controller_diagnostics
+
+        def diagnostics() -> dict[str, Any]:
+            out = dict(of_controller())
+            out.update(own)
+            return out
+        return Answer(step.stamp_ns, step.command.copy(), warning, repeated,
+                      _Once(diagnostics))

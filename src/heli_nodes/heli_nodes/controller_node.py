@@ -225,7 +225,7 @@ class ControllerNode(rt.Node):
                 current = self.controller.config.as_dict()
                 changed = {k: v for k, v in fields.items() if v != current.get(k)}
                 if changed:
-                    self.controller.reconfigure(**changed)
+                    self._loop.reconfigure(**changed)
             except (TypeError, ValueError) as err:  # FieldError is a ValueError
                 self._loop.counters["parameter_refusals"] += 1
                 reason = _refusal(err, config)

@@ -92,6 +92,36 @@ def test_a_repeated_state_gets_the_cached_answer_without_a_step():
     assert lp.controller.diagnostics.as_dict()["step"] == 1
 
 
+def test_diagnostics_read_late_still_describe_their_own_answer():
+    """An answer's diagnostics are made on first read: read after the loop has stepped
+    again, after a reconfigure, or after more drops, they are those of their own step and
+    the counters as they were when it was answered."""
+    lp = loop()
+    lp.on_setpoint(t(0), np.array([0.2, 0.1]))
+    lp.on_setpoint(t(1), np.array([0.3, 0.1]))
+    first = lp.on_state(t(0), Y, V)
+    lp.reconfigure(strategy="selfish")
+    repeated = lp.on_state(t(0), Y, V)
+    second = lp.on_state(t(1), Y, V)
+    lp.dropped("setpoint", "a test drop")
+    assert first is not None and repeated is not None and second is not None
+    assert first.diagnostics["step"] == repeated.diagnostics["step"] == 1
+    assert first.diagnostics["strategy"] == repeated.diagnostics["strategy"] == "solidary"
+    assert second.diagnostics["step"] == 2 and second.diagnostics["strategy"] == "selfish"
+    assert first.diagnostics["setpoint_pitch"] == 0.2 and second.diagnostics[
+        "setpoint_pitch"] == 0.3
+    assert (first.diagnostics["answered"], first.diagnostics["reanswers"]) == (1, 0)
+    assert (repeated.diagnostics["answered"], repeated.diagnostics["reanswers"]) == (1, 1)
+    assert second.diagnostics["dropped_setpoint"] == 0 and second.diagnostics[
+        "last_drop"] == ""
+    assert first.diagnostics is first.diagnostics  # made once
+    lp.on_setpoint(t(2), np.array([0.4, 0.1]))
+    lp.on_setpoint(t(3), np.array([0.5, 0.1]))
+    third = lp.on_state(t(2), Y, V)
+    assert lp.on_state(t(3), Y, V) is not None  # stepped before third was read
+    assert third is not None and third.diagnostics["step"] == 3
+
+
 def test_held_setpoints_are_bounded_and_the_overflow_counted():
     lp = loop(setpoint_buffer=3)
     for k in range(5):
