@@ -94,10 +94,10 @@ def stamp_label(ns: int) -> str:
 def _pair(field: str, values: Sequence[float]) -> FloatArray:
     if len(values) != 2:
         raise MessageError(f"{field}: expected 2 values, got {len(values)}")
-    out = np.array([float(values[0]), float(values[1])])
-    if not (math.isfinite(out[0]) and math.isfinite(out[1])):
-        raise MessageError(f"{field}: values must be finite, got {out.tolist()}")
-    return out
+    first, second = float(values[0]), float(values[1])
+    if not (math.isfinite(first) and math.isfinite(second)):
+        raise MessageError(f"{field}: values must be finite, got {[first, second]}")
+    return np.array((first, second))
 
 
 def read_joint_state(msg: Any, *, velocity: bool = True) -> JointSample:

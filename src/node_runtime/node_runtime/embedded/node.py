@@ -130,7 +130,7 @@ class Node:
         self._clients: set[Client] = set()
         self._timers: set[Timer] = set()
         self._timer_order: tuple[Timer, ...] = ()  # the same timers, in creation order
-        self._other_clocks: set[ROSClock] = set()  # clocks of timers not on the node's own
+        self._timer_clocks: set[ROSClock] = set()  # ROS clocks of its timers: each wakes it
         self.callback_errors = 0
         self._destroyed = False
 
@@ -160,7 +160,6 @@ class Node:
         self._context.track_node(self)
 
         self._clock = ROSClock()
-        self._clock.add_change_callback(self.wake)
         self._clock_sub: Subscription | None = None
         if enable_rosout:
             # rcl's rosout QoS (rcl_qos_profile_rosout_default): keep 1000, reliable,
@@ -354,12 +353,11 @@ class Node:
         self._check_alive()
         if timer_period_sec < 0:
             raise ValueError(f"timer_period_sec must be >= 0, got {timer_period_sec}")
-        timer = Timer(callback, round(timer_period_sec * 1e9), clock or self._clock,
-                      self, autostart=autostart)
-        if (isinstance(clock, ROSClock) and clock is not self._clock
-                and clock not in self._other_clocks):
-            clock.add_change_callback(self.wake)  # once per clock, removed with the node
-            self._other_clocks.add(clock)
+        on = clock or self._clock
+        timer = Timer(callback, round(timer_period_sec * 1e9), on, self, autostart=autostart)
+        if isinstance(on, ROSClock) and on not in self._timer_clocks:
+            on.add_change_callback(self.wake)  # once per clock, removed with the node
+            self._timer_clocks.add(on)
         self._timers.add(timer)
         self._timer_order = (*self._timer_order, timer)
         self.wake()
@@ -401,9 +399,9 @@ class Node:
                                             *self._services, *self._clients, *self._timers]
         for entity in entities:
             entity.destroy()
-        for clock in self._other_clocks:
+        for clock in self._timer_clocks:
             clock.remove_change_callback(self.wake)
-        self._other_clocks.clear()
+        self._timer_clocks.clear()
         try:
             self._token.undeclare()
         except Exception:
