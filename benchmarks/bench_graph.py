@@ -43,6 +43,7 @@ from typing import Any
 
 import yaml
 from loopback import free_port
+from node_stacks import node_stacks
 from proc_stats import cpu_seconds, load_average
 
 PY = sys.executable
@@ -192,20 +193,11 @@ class Graph:
         return proc
 
     def _stacks(self) -> str:
-        """Every running node's Python thread stacks (SIGUSR1: the node runner prints them
-        and goes on), from the end of its log: where a node was when a wait ran out."""
-        running = [(proc, proc.log.stat().st_size) for proc in self._procs
-                   if proc.popen.poll() is None]
-        for proc, _ in running:
-            proc.popen.send_signal(signal.SIGUSR1)
-        time.sleep(1.0)
-        parts = []
-        for proc, size in running:
-            with proc.log.open("rb") as f:
-                f.seek(size)
-                parts.append(f"\n--- {proc.log.name}, stacks (SIGUSR1):\n"
-                             + f.read().decode(errors="replace")[-4000:])
-        return "".join(parts)
+        """Every running node's thread stacks (:func:`node_stacks.node_stacks`): where a
+        node was when a wait ran out."""
+        dumps = node_stacks({proc.log.name: (proc.popen, proc.log) for proc in self._procs})
+        return "".join(f"\n--- {name}, stacks (SIGUSR1):\n{text}"
+                       for name, text in dumps.items())
 
     def close(self) -> None:
         self.executor.shutdown()

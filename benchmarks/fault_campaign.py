@@ -101,6 +101,7 @@ from typing import Any
 
 import yaml
 from loopback import free_port
+from node_stacks import node_stacks
 from proc_stats import cpu_seconds, load_average
 
 from heli_contract.topics import JOINT_NAMES
@@ -624,23 +625,9 @@ class Graph:
         return [text for _when, text in sorted(events)]
 
     def stacks(self, wait: float = 1.0) -> dict[str, str]:
-        """Every running node's Python thread stacks: SIGUSR1 (the node runner prints them,
-        :func:`node_runtime.execution.dump_stacks_on_sigusr1`), then the dump from its log."""
-        sizes = {}
-        for name, proc in self.procs.items():
-            if proc.popen.poll() is None:
-                sizes[name] = proc.log.stat().st_size
-                proc.signal(signal.SIGUSR1)
-        time.sleep(wait)
-        dumps = {}
-        for name, size in sizes.items():
-            with self.procs[name].log.open("rb") as f:
-                f.seek(size)
-                text = f.read().decode(errors="replace")
-            lines = [line for line in text.splitlines()
-                     if line.startswith(("Thread 0x", "Current thread 0x", "  File "))]
-            dumps[name] = "\n".join(lines)
-        return dumps
+        """Every running node's Python thread stacks (:func:`node_stacks.node_stacks`)."""
+        return node_stacks({name: (proc.popen, proc.log) for name, proc in self.procs.items()},
+                           wait)
 
     def deaths(self) -> list[dict[str, Any]]:
         """Processes that ended without being told to (each reported once)."""
