@@ -62,13 +62,7 @@ class Timer:
         self._node.wake()
 
     def is_ready(self) -> bool:
-        if self._canceled or self._destroyed:
-            return False
-        now = self._clock.now_ns()
-        if now < self._last_call_ns:  # clock went backwards: restart from now
-            self._last_call_ns = now
-            self._next_call_ns = now + self._period_ns
-        return now >= self._next_call_ns
+        return self.readiness() == 0.0
 
     def time_until_next_call(self) -> int | None:
         if self._canceled or self._destroyed:
@@ -78,19 +72,11 @@ class Timer:
     def time_since_last_call(self) -> int:
         return self._clock.now_ns() - self._last_call_ns
 
-    def wall_timeout(self) -> float | None:
-        """Seconds of wall time the executor may wait before this timer can be due (None:
-        unknown, e.g. under sim time, where the clock's change callback wakes it)."""
-        if self._canceled or self._destroyed:
-            return None
-        if isinstance(self._clock, ROSClock) and self._clock.ros_time_is_active:
-            return None  # sim time: woken by the clock subscription
-        return max(0.0, (self._next_call_ns - self._clock.now_ns()) / 1e9)
-
     def readiness(self) -> float | None:
-        """:meth:`is_ready` and :meth:`wall_timeout` from one reading of the clock (what the
-        executor polls): 0.0 when ready, else the seconds of wall time before it can be
-        due, or None when that is unknown (sim time) or it never will be (canceled)."""
+        """What the executor polls, from one reading of the clock: 0.0 when ready, else the
+        seconds of wall time the executor may wait before it can be due, or None when that
+        is unknown (sim time, where the clock's change callback wakes it) or it never will
+        be (canceled)."""
         if self._canceled or self._destroyed:
             return None
         clock = self._clock
