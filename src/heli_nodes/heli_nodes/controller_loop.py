@@ -184,8 +184,7 @@ class ControllerLoop:
     def reconfigure(self, **changes: Any) -> None:
         """``controller.reconfigure(**changes)``, the last step's diagnostics fixed first
         (a repeated answer still reports the step as it was)."""
-        if self._last is not None:
-            self._last.controller_diagnostics()
+        self._fix_last_diagnostics()
         self.controller.reconfigure(**changes)
 
     def dropped(self, topic: str, reason: str) -> None:
@@ -212,9 +211,14 @@ class ControllerLoop:
         self._pending = None
         return self._step(state, setpoint)
 
-    def _step(self, state: _State, setpoint: FloatArray) -> Answer | None:
+    def _fix_last_diagnostics(self) -> None:
+        """Make the last step's controller diagnostics now, before the controller moves on
+        (its ``diagnostics`` describe its latest step and configuration only)."""
         if self._last is not None:
-            self._last.controller_diagnostics()  # fixed before the controller moves on
+            self._last.controller_diagnostics()
+
+    def _step(self, state: _State, setpoint: FloatArray) -> Answer | None:
+        self._fix_last_diagnostics()
         controller = self.controller
         try:
             command = np.asarray(controller.step(state.measurement, setpoint), float)

@@ -139,17 +139,28 @@ def read_float_array(msg: Any) -> ArraySample:
     return ArraySample(ns, values)
 
 
+def _set_stamp(stamp: Any, ns: int) -> None:
+    """A ``builtin_interfaces/Time`` set to ``ns``."""
+    stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
+
+
+def _set_joint_sample(msg: Any, ns: int, position: Sequence[float],
+                      velocity: Sequence[float] | None) -> None:
+    """A ``JointState``'s stamp, positions and (when given) velocities."""
+    _set_stamp(msg.header.stamp, ns)
+    msg.position = [float(position[0]), float(position[1])]
+    if velocity is not None:
+        msg.velocity = [float(velocity[0]), float(velocity[1])]
+
+
 def make_joint_state(ns: int, position: Sequence[float],
                      velocity: Sequence[float] | None = None) -> Any:
     """A ``JointState`` stamped ``ns``, names ``[pitch, yaw]``."""
     from node_runtime.msg import JointState
 
     msg = JointState()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
     msg.name = list(JOINT_NAMES)
-    msg.position = [float(position[0]), float(position[1])]
-    if velocity is not None:
-        msg.velocity = [float(velocity[0]), float(velocity[1])]
+    _set_joint_sample(msg, ns, position, velocity)
     return msg
 
 
@@ -175,7 +186,7 @@ def make_diagnostic_array(ns: int, statuses: Sequence[StatusFields]) -> Any:
     from node_runtime.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
     msg = DiagnosticArray()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
+    _set_stamp(msg.header.stamp, ns)
     out = []
     for fields in statuses:
         status = DiagnosticStatus()
@@ -207,10 +218,7 @@ class ReusedJointState:
         if msg is None or (velocity is None) != (len(msg.velocity) == 0):
             msg = self._msg = make_joint_state(ns, position, velocity)
             return msg
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
-        msg.position = [float(position[0]), float(position[1])]
-        if velocity is not None:
-            msg.velocity = [float(velocity[0]), float(velocity[1])]
+        _set_joint_sample(msg, ns, position, velocity)
         return msg
 
 
@@ -239,25 +247,21 @@ class ReusedDiagnosticArray:
 
     def __init__(self) -> None:
         self._msg: Any = None
-        self._status: Any = None
-        self._entries: list[Any] = []
-        self._shape: tuple[Any, ...] = ()
+        self._shape: tuple[str, str, int] = ("", "", -1)  # name, hardware id, key count
 
     def __call__(self, ns: int, fields: StatusFields) -> Any:
+        msg = self._msg
         if (fields.name, fields.hardware_id, len(fields.values)) == self._shape:
-            for kv, (key, text) in zip(self._entries, fields.values, strict=True):
+            status = msg.status[0]
+            for kv, (key, text) in zip(status.values, fields.values, strict=True):
                 if kv.key != key:
                     break
                 kv.value = text
             else:
-                msg, status = self._msg, self._status
-                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns),
-                                                                        1_000_000_000)
+                _set_stamp(msg.header.stamp, ns)
                 status.level = bytes([fields.level])
                 status.message = fields.message
                 return msg
         msg = self._msg = make_diagnostic_array(ns, [fields])
-        self._status = msg.status[0]
-        self._entries = list(self._status.values)
         self._shape = (fields.name, fields.hardware_id, len(fields.values))
         return msg
