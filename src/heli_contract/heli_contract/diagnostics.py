@@ -95,12 +95,16 @@ def status_message(diagnostics: Mapping[str, object]) -> str:
 def encode_status(diagnostics: Mapping[str, object], node: str) -> StatusFields:
     """The ``DiagnosticStatus`` of one step's ``diagnostics.as_dict()``, published by
     the node named ``node``."""
+    # value_text of each value, its commonest types (every step's) dispatched inline
+    texts = [val if (kind := type(val)) is str else repr(val) if kind is float
+             else str(val) if kind is int else value_text(val)
+             for val in diagnostics.values()]
     return StatusFields(
         level=status_level(diagnostics),
         name=node,
         message=status_message(diagnostics),
         hardware_id=HARDWARE_ID,
-        values=tuple((str(key), value_text(val)) for key, val in diagnostics.items()),
+        values=tuple(zip(map(str, diagnostics), texts, strict=True)),
     )
 
 

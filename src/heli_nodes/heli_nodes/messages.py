@@ -256,7 +256,8 @@ class ReusedDiagnosticArray:
             for kv, (key, text) in zip(status.values, fields.values, strict=True):
                 if kv.key != key:
                     break
-                kv.value = text
+                if kv.value != text:  # most values are the last sample's
+                    kv.value = text
             else:
                 _set_stamp(msg.header.stamp, ns)
                 status.level = bytes([fields.level])

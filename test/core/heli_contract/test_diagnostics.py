@@ -45,6 +45,13 @@ def test_value_texts() -> None:
     assert value_text(math.inf) == "inf"
 
 
+def test_a_status_holds_the_value_text_of_every_kind_of_value() -> None:
+    step = {"f": -0.0, "i": 7, "b": False, "s": "x", "n": None, "np64": np.float64(2.5),
+            "np32": np.float32(0.1), "npi": np.int64(4), "seq": (1.0, "a"), "nan": math.nan}
+    assert encode_status(step, "n").values == tuple((k, value_text(v)) for k, v in step.items())
+    assert dict(encode_status(step, "n").values)["f"] == "-0.0"
+
+
 def test_columns_give_the_same_texts_as_one_status_at_a_time() -> None:
     steps = [dict(STEP, requested_v_my=float(k), certified=k % 2, flag=k > 1) for k in range(4)]
     keys, texts = value_columns(steps)

@@ -29,6 +29,8 @@ if TYPE_CHECKING:
 
 __all__ = ["Executable", "SingleThreadedExecutor", "run_callback"]
 
+_NEVER = 1 << 62  # a deadline no timer reaches: none is due without a wake-up
+
 
 class Executable(Protocol):
     """What the executor runs from its wake queue (subscriptions, services, clients):
@@ -60,6 +62,8 @@ class SingleThreadedExecutor:
         self._is_shutdown = False
         self._spinning = 0
         self._lock = threading.Lock()
+        #: monotonic ns before which no timer can be due (0: poll them; see _poll_timers)
+        self._timers_due_ns = 0
         self._context.track_executor(self)
 
     @property
@@ -110,8 +114,12 @@ class SingleThreadedExecutor:
             raise ExternalShutdownException()
 
     def spin(self) -> None:
-        while not self._is_shutdown:
-            self.spin_once()
+        self._spinning += 1
+        try:
+            while not self._is_shutdown:
+                self._spin_once(None)
+        finally:
+            self._spinning -= 1
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         """Wait up to ``timeout_sec`` (None: forever) and run at most one callback."""
@@ -134,17 +142,36 @@ class SingleThreadedExecutor:
                     wait = t
         return None, wait
 
+    def _poll_timers(self, now_ns: int) -> tuple[Timer | None, float | None]:
+        """The ready timer, or None and the seconds until one may be due (None: unknown).
+
+        The timers are polled only once the earliest wall-time deadline seen at the last
+        poll has come, or after a bare wake-up: everything that can make a timer due
+        sooner wakes the executor that way (a timer created or reset, a node added, a
+        ROS clock's change for its timers), and a sim-time or canceled timer, which
+        polls as "unknown", only becomes due through such a change."""
+        due = self._timers_due_ns
+        if now_ns < due:
+            return None, (due - now_ns) / 1e9 if due != _NEVER else None
+        timer, wait = self._ready_timer()
+        if timer is None:
+            self._timers_due_ns = _NEVER if wait is None else now_ns + int(wait * 1e9)
+        return timer, wait
+
     def _spin_once(self, timeout_sec: float | None) -> None:
         self._check_shutdown()
-        deadline = None if timeout_sec is None else time.monotonic() + max(0.0, timeout_sec)
+        clock = time.monotonic_ns
+        deadline = None if timeout_sec is None else \
+            clock() + int(max(0.0, timeout_sec) * 1e9)
         wake_queue = self._queue
         while True:
-            timer, wait = self._ready_timer()
+            now = clock()
+            timer, wait = self._poll_timers(now)
             if timer is not None:
                 timer.execute_one()
                 return
             if deadline is not None:
-                remaining = max(0.0, deadline - time.monotonic())
+                remaining = max(0, deadline - now) / 1e9
                 if wait is None or remaining < wait:
                     wait = remaining
             try:
@@ -152,20 +179,22 @@ class SingleThreadedExecutor:
                     else wake_queue.get_nowait()
             except queue.Empty:
                 item = None
-                if deadline is not None and time.monotonic() >= deadline:
-                    timer, _ = self._ready_timer()
+                if deadline is not None and clock() >= deadline:
+                    self._timers_due_ns = 0
+                    timer, _ = self._poll_timers(clock())
                     if timer is not None:
                         timer.execute_one()
                     return
             self._check_shutdown()
             if self._is_shutdown:
                 return
-            if item is not None and item.node in self._node_order:
-                if item.execute_one():
-                    return
+            if item is None:  # a bare wake-up: look at every timer again
+                self._timers_due_ns = 0
+            elif item.node in self._node_order and item.execute_one():
+                return
             # Past the deadline, what is queued still gets its turn (without waiting): a
             # bare wake-up or a stale entity ahead of a ready one must not use up the call.
-            if deadline is not None and time.monotonic() >= deadline and wake_queue.empty():
+            if deadline is not None and clock() >= deadline and wake_queue.empty():
                 return
 
     def spin_until_future_complete(self, future: Future,

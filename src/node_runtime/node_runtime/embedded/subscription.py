@@ -46,6 +46,7 @@ class Subscription(Endpoint):
         self.callback = callback
         self.raw = raw
         super().__init__(node, msg_type.__msgtype__, topic, qos)
+        self._what = f"subscription callback on {self._name}"
         prepare(msg_type)
         q = self.qos_profile
         self._inbox: collections.deque[tuple[Any, bytes | None]] = collections.deque(
@@ -141,8 +142,7 @@ class Subscription(Endpoint):
         if attachment is not None:
             self._last_attachment = attachment
         self.stats.delivered += 1
-        ok, _ = self._node.run_callback(self.callback, (msg,),
-                                        what=f"subscription callback on {self._name}")
+        ok, _ = self._node.run_callback(self.callback, (msg,), what=self._what)
         if not ok:
             self.stats.callback_errors += 1
         return True
