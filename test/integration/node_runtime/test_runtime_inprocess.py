@@ -239,6 +239,30 @@ def test_timer_schedule_follows_rcl() -> None:
     assert not timer.is_ready() and timer.time_until_next_call() is None
 
 
+def test_a_timer_made_due_sooner_while_spin_waits_runs(context) -> None:
+    """The executor polls its timers only when the earliest deadline it saw comes or after
+    a bare wake-up: a timer created, or one given a shorter period, while ``spin`` waits
+    on an hour-long timer still runs, from another thread too."""
+    node = Node("timers", context=context, start_parameter_services=False)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    node.create_timer(3600.0, lambda: None)
+    created, shortened = threading.Event(), threading.Event()
+    slow = node.create_timer(3600.0, shortened.set)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    try:
+        time.sleep(0.2)                               # spin now waits on the hour
+        node.create_timer(0.01, created.set)
+        assert created.wait(5.0)
+        slow.timer_period_ns = 20_000_000             # reset with a 20 ms period
+        assert shortened.wait(5.0)
+    finally:
+        executor.shutdown()
+        thread.join(5.0)
+    assert not thread.is_alive()
+
+
 def test_sim_time_timer_is_driven_by_clock_messages(context, spin) -> None:
     sim = Node("sim_node", context=context, start_parameter_services=False,
                parameter_overrides=[Parameter("use_sim_time", value=True)])
