@@ -144,15 +144,6 @@ def _set_stamp(stamp: Any, ns: int) -> None:
     stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
 
 
-def _set_joint_sample(msg: Any, ns: int, position: Sequence[float],
-                      velocity: Sequence[float] | None) -> None:
-    """A ``JointState``'s stamp, positions and (when given) velocities."""
-    _set_stamp(msg.header.stamp, ns)
-    msg.position = [float(position[0]), float(position[1])]
-    if velocity is not None:
-        msg.velocity = [float(velocity[0]), float(velocity[1])]
-
-
 def make_joint_state(ns: int, position: Sequence[float],
                      velocity: Sequence[float] | None = None) -> Any:
     """A ``JointState`` stamped ``ns``, names ``[pitch, yaw]``."""
@@ -160,7 +151,10 @@ def make_joint_state(ns: int, position: Sequence[float],
 
     msg = JointState()
     msg.name = list(JOINT_NAMES)
-    _set_joint_sample(msg, ns, position, velocity)
+    _set_stamp(msg.header.stamp, ns)
+    msg.position = [float(position[0]), float(position[1])]
+    if velocity is not None:
+        msg.velocity = [float(velocity[0]), float(velocity[1])]
     return msg
 
 
@@ -205,6 +199,13 @@ def make_diagnostic_array(ns: int, statuses: Sequence[StatusFields]) -> Any:
     return msg
 
 
+def _set_pair(values: Any, pair: Sequence[float]) -> None:
+    """The two elements of a two-element ``float64[]`` field (an ``array.array``, in
+    rclpy and the embedded runtime alike) set in place."""
+    values[0] = float(pair[0])
+    values[1] = float(pair[1])
+
+
 class ReusedJointState:
     """:func:`make_joint_state` for a publisher of one sample after another: one
     ``JointState``, its stamp, positions and velocities updated in place."""
@@ -218,7 +219,10 @@ class ReusedJointState:
         if msg is None or (velocity is None) != (len(msg.velocity) == 0):
             msg = self._msg = make_joint_state(ns, position, velocity)
             return msg
-        _set_joint_sample(msg, ns, position, velocity)
+        _set_stamp(msg.header.stamp, ns)
+        _set_pair(msg.position, position)
+        if velocity is not None:
+            _set_pair(msg.velocity, velocity)
         return msg
 
 
@@ -236,7 +240,7 @@ class ReusedFloatArray:
             return msg
         if ns is not None:
             msg.layout.dim[0].label = stamp_label(ns)
-        msg.data = [float(values[0]), float(values[1])]
+        _set_pair(msg.data, values)
         return msg
 
 

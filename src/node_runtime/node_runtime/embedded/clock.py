@@ -186,6 +186,7 @@ class Clock:
     def __init__(self, *, clock_type: ClockType = ClockType.SYSTEM_TIME) -> None:
         self._clock_type = ClockType(clock_type)
         self._changed = threading.Condition()
+        self._sleepers = 0  # threads in sleep_until (changed under _changed)
         self._jump_callbacks: list[Callable[[], None]] = []
 
     @property
@@ -213,7 +214,11 @@ class Clock:
             if remaining <= 0:
                 return True
             with self._changed:
-                self._changed.wait(timeout=min(remaining / _NS, 0.1))
+                self._sleepers += 1
+                try:
+                    self._changed.wait(timeout=min(remaining / _NS, 0.1))
+                finally:
+                    self._sleepers -= 1
 
     def __repr__(self) -> str:
         return f"Clock(clock_type={self._clock_type.name})"
@@ -255,7 +260,8 @@ class ROSClock(Clock):
         self._jump_callbacks[:] = [c for c in self._jump_callbacks if c != callback]
 
     def _notify(self) -> None:
-        with self._changed:
-            self._changed.notify_all()
+        if self._sleepers:  # a sleeper that misses it wakes by its 0.1 s timeout anyway
+            with self._changed:
+                self._changed.notify_all()
         for callback in list(self._jump_callbacks):
             callback()
