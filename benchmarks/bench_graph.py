@@ -5,13 +5,17 @@
 Every run is real processes on loopback through a ``zenoh_router`` process on a free port
 (a private ROS domain), each node's parameters derived from the run's scenario
 (:func:`experiments.graph_parameters.loop_parameters`), as the graph tests do. This
-process is a node too: it only listens to ``diagnostics``.
+process is a node too: it only listens to ``diagnostics``, in the real-time runs and in the
+lockstep runs timed "+ listener".
 
 1. **Lockstep real-time factor** of every controller of both experiments, with one process
    per node (``ros2z run`` of ``heli_sim_node``, the controller node and ``scenario_node``;
    target >= 10x) and with the three nodes in one process (``heli_loop``; target >= 50x):
    sim time over the wall time from the simulator's ``sample 0 published`` to the
    scenario's ``run ... over`` (the log lines' stamps; process start-up is printed apart).
+   Each is timed with the loop's nodes alone (the targets' figures), then again with this
+   process subscribed to ``diagnostics`` (what a recorder adds: the nodes serialise and
+   send every diagnostics message, and this process decodes it on the same two cores).
 2. **Real time at 100 Hz** over ``--duration`` s of a scenario of setpoint steps every 5 s
    (solidary EPSAC with clipping, one process per node): the simulator's state->command
    latency (its diagnostics: p50 and p99 over each window of 1024 samples, the median of
@@ -104,8 +108,8 @@ class Process:
 
 
 class Graph:
-    """A router process, the environment pointing at it, and this process's node
-    listening to the simulator's diagnostics."""
+    """A router process, the environment pointing at it, and this process's node, which
+    listens to ``diagnostics`` while :meth:`listen` says so."""
 
     def __init__(self, directory: Path) -> None:
         self.dir = directory
@@ -137,14 +141,26 @@ class Graph:
         rt.init(args=["bench_graph"])
         self._rt = rt
         self.node = rt.Node("bench_graph", start_parameter_services=False)
-        deep = rt.QoSProfile(depth=10_000, reliability=rt.ReliabilityPolicy.RELIABLE,
-                             durability=rt.DurabilityPolicy.VOLATILE)
-        self.node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics,
-                                      deep)
+        self._diagnostics_type = DiagnosticArray
+        self._listener: Any = None
         self.executor = rt.SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self._count = 0
         self._procs: list[Process] = []
+
+    def listen(self, on: bool) -> None:
+        """Subscribe to ``diagnostics`` (``on``) or not: a subscriber in another process
+        makes the nodes serialise and send every diagnostics message, so the lockstep runs
+        are timed both without and with it."""
+        if on and self._listener is None:
+            deep = self._rt.QoSProfile(depth=10_000,
+                                       reliability=self._rt.ReliabilityPolicy.RELIABLE,
+                                       durability=self._rt.DurabilityPolicy.VOLATILE)
+            self._listener = self.node.create_subscription(
+                self._diagnostics_type, "diagnostics", self._on_diagnostics, deep)
+        elif not on and self._listener is not None:
+            self.node.destroy_subscription(self._listener)
+            self._listener = None
 
     def _on_diagnostics(self, msg: Any) -> None:
         self._statuses += [{kv.key: kv.value for kv in status.values}
@@ -377,25 +393,33 @@ def main() -> int:
           f"{os.cpu_count()}; logs in {directory}")
     try:
         def lockstep() -> None:
-            print(f"{'run':<42}{'per node':>10}{'(with start-up)':>17}{'one process':>13}"
-                  f"{'(with start-up)':>17}")
+            print("the loop's nodes alone, then with this process subscribed to diagnostics "
+                  "(+ listener: every diagnostics message serialised and sent to it)")
+            print(f"{'run':<42}{'per node':>10}{'(start-up)':>12}{'+ listener':>12}"
+                  f"{'one process':>13}{'(start-up)':>12}{'+ listener':>12}")
             rows = []
             for scenario, controller in EXPERIMENT_RUNS:
+                graph.listen(False)
                 split = lockstep_run(graph, scenario, controller, composed=False)
                 together = lockstep_run(graph, scenario, controller, composed=True)
-                rows.append((split, together))
+                graph.listen(True)
+                split_l = lockstep_run(graph, scenario, controller, composed=False)
+                together_l = lockstep_run(graph, scenario, controller, composed=True)
+                rows.append((split, together, split_l, together_l))
                 print(f"{scenario + '/' + controller:<42}{split['rtf']:>9.1f}x"
-                      f"{split['rtf_total']:>16.1f}x{together['rtf']:>12.1f}x"
-                      f"{together['rtf_total']:>16.1f}x", flush=True)
-            worst_split = min(r[0]["rtf"] for r in rows)
-            worst_together = min(r[1]["rtf"] for r in rows)
-            print(f"lockstep, a process per node: slowest {worst_split:.1f}x real time "
-                  f"(target >= {TARGET_PER_NODE:g}x): {_met(worst_split >= TARGET_PER_NODE)}")
-            print(f"lockstep, one process (heli_loop): slowest {worst_together:.1f}x real "
+                      f"{split['rtf_total']:>11.1f}x{split_l['rtf']:>11.1f}x"
+                      f"{together['rtf']:>12.1f}x{together['rtf_total']:>11.1f}x"
+                      f"{together_l['rtf']:>11.1f}x", flush=True)
+            worst = [min(r[i]["rtf"] for r in rows) for i in range(4)]
+            print(f"lockstep, a process per node: slowest {worst[0]:.1f}x real time "
+                  f"(target >= {TARGET_PER_NODE:g}x): {_met(worst[0] >= TARGET_PER_NODE)}; "
+                  f"with the listener {worst[2]:.1f}x")
+            print(f"lockstep, one process (heli_loop): slowest {worst[1]:.1f}x real "
                   f"time (target >= {TARGET_COMPOSED:g}x): "
-                  f"{_met(worst_together >= TARGET_COMPOSED)}")
+                  f"{_met(worst[1] >= TARGET_COMPOSED)}; with the listener {worst[3]:.1f}x")
 
         def realtime() -> None:
+            graph.listen(True)  # the simulator's latency figures come on diagnostics
             r = realtime_run(graph, args.duration, 0.01)
             print(f"{r['steps']} samples at 100 Hz, {r['count']} latencies in {r['windows']} "
                   f"windows: state->command p50 {r['p50_ms']:.3f} ms, p99 {r['p99_ms']:.3f} ms "

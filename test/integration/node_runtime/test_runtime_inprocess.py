@@ -263,6 +263,26 @@ def test_a_timer_made_due_sooner_while_spin_waits_runs(context) -> None:
     assert not thread.is_alive()
 
 
+def test_the_time_source_sets_the_clock_as_clock_messages_arrive(context, remote) -> None:
+    """``/clock`` sets a sim-time node's clock where it arrives, from a publisher of the
+    same Context or of another session, without the node's executor spinning."""
+    follower = Node("follower", context=context, start_parameter_services=False,
+                    parameter_overrides=[Parameter("use_sim_time", value=True)])
+    local = Node("local_clock", context=context, start_parameter_services=False)
+    far = Node("remote_clock", context=remote, start_parameter_services=False)
+    qos = QoSProfile(depth=1)
+    local_pub = local.create_publisher(ClockMsg, "/clock", qos)
+    remote_pub = far.create_publisher(ClockMsg, "/clock", qos)
+    local_pub.publish(ClockMsg(clock=Time(seconds=3).to_msg()))
+    assert follower.get_clock().now().nanoseconds == 3_000_000_000
+    deadline = time.monotonic() + 5.0
+    while follower.get_clock().now().nanoseconds != 7_000_000_000:
+        assert time.monotonic() < deadline, "the remote clock never arrived"
+        remote_pub.publish(ClockMsg(clock=Time(seconds=7).to_msg()))
+        time.sleep(0.05)
+    assert follower.executor is None                       # nothing spun it
+
+
 def test_sim_time_timer_is_driven_by_clock_messages(context, spin) -> None:
     sim = Node("sim_node", context=context, start_parameter_services=False,
                parameter_overrides=[Parameter("use_sim_time", value=True)])

@@ -442,9 +442,12 @@ class Node:
     # -- time ---------------------------------------------------------------------------
     def _set_sim_time(self, enabled: bool) -> None:
         if enabled and self._clock_sub is None:
-            self._clock_sub = self.create_subscription(
-                get_message("rosgraph_msgs/msg/Clock"), "/clock", self.__on_clock,
-                QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+            self._check_alive()
+            self._clock_sub = Subscription(
+                self, get_message("rosgraph_msgs/msg/Clock"), self.resolve_topic_name("/clock"),
+                self.__on_clock, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+                immediate=True)
+            self._subscriptions.add(self._clock_sub)
         elif not enabled and self._clock_sub is not None:
             self._clock_sub.destroy()
             self._clock_sub = None
@@ -465,7 +468,8 @@ class Node:
             pass
 
     def __on_clock(self, msg: Message) -> None:
-        """The time source: ``/clock`` sets the node's clock. Name-mangled, so that a
+        """The time source: ``/clock`` sets the node's clock, as it arrives (an
+        ``immediate`` subscription: not queued for the executor). Name-mangled, so that a
         subclass's own ``_on_clock`` (rclpy's Node has none) cannot replace it."""
         self._clock.set_ros_time_override(Time.from_msg(msg.clock))
 

@@ -39,12 +39,17 @@ class Subscription(Endpoint):
 
     def __init__(self, node: Node, msg_type: type[Message], topic: str,
                  callback: Callable[[Any], Any], qos: QoSProfile, *,
-                 raw: bool = False) -> None:
+                 raw: bool = False, immediate: bool = False) -> None:
         from zenoh import ext
 
         self.msg_type = msg_type
         self.callback = callback
         self.raw = raw
+        #: Run the callback where the sample arrives (a Zenoh thread, or the publishing
+        #: thread in this Context), not on the executor: the node's time source only, whose
+        #: callback sets the clock and keeps nothing (rclcpp's TimeSource likewise takes
+        #: ``/clock`` on a thread of its own by default).
+        self.immediate = immediate
         super().__init__(node, msg_type.__msgtype__, topic, qos)
         self._what = f"subscription callback on {self._name}"
         prepare(msg_type)
@@ -95,7 +100,8 @@ class Subscription(Endpoint):
             return
         # Wake the spinning thread now: its OS wake-up overlaps the decoding below (it
         # cannot run Python before this callback returns anyway, the GIL is ours).
-        self._node.wake()
+        if not self.immediate:
+            self._node.wake()
         self._decode_and_queue(payload.to_bytes(), attachment_bytes)
 
     def deliver_payload(self, payload: bytes, attachment: bytes) -> None:
@@ -109,6 +115,15 @@ class Subscription(Endpoint):
         if not self._destroyed:
             self.stats.received += 1
             self._queue(msg, attachment)
+
+    def _run_now(self, msg: Any, attachment: bytes | None) -> None:
+        """An ``immediate`` subscription's callback, on the thread the sample came on."""
+        if attachment is not None:
+            self._last_attachment = attachment
+        self.stats.delivered += 1
+        ok, _ = self._node.run_callback(self.callback, (msg,), what=self._what)
+        if not ok:
+            self.stats.callback_errors += 1
 
     def _decode_and_queue(self, data: bytes, attachment: bytes | None) -> None:
         if self.raw:
@@ -125,6 +140,9 @@ class Subscription(Endpoint):
         self._queue(msg, attachment)
 
     def _queue(self, msg: Any, attachment: bytes | None) -> None:
+        if self.immediate:
+            self._run_now(msg, attachment)
+            return
         inbox = self._inbox
         if inbox.maxlen is not None and len(inbox) >= inbox.maxlen:
             self.stats.dropped_overflow += 1
