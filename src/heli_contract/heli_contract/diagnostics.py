@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from operator import itemgetter
+from typing import cast
 
 import numpy as np
 
@@ -96,7 +97,7 @@ def encode_status(diagnostics: Mapping[str, object], node: str) -> StatusFields:
     """The ``DiagnosticStatus`` of one step's ``diagnostics.as_dict()``, published by
     the node named ``node``."""
     # value_text of each value, its commonest types (every step's) dispatched inline
-    texts = [val if (kind := type(val)) is str else repr(val) if kind is float
+    texts = [cast(str, val) if (kind := type(val)) is str else repr(val) if kind is float
              else str(val) if kind is int else value_text(val)
              for val in diagnostics.values()]
     return StatusFields(
