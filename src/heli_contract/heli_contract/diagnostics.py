@@ -32,11 +32,13 @@ __all__ = [
     "LEVEL_WARN",
     "StatusFields",
     "encode_status",
+    "status_header",
     "status_level",
     "status_message",
     "status_numbers",
     "value_columns",
     "value_text",
+    "value_texts",
 ]
 
 #: Keys the analysis reads back (``requested_*``: the voltage before clipping).
@@ -93,19 +95,35 @@ def status_message(diagnostics: Mapping[str, object]) -> str:
     return str(diagnostics.get("solver_status", ""))
 
 
-def encode_status(diagnostics: Mapping[str, object], node: str) -> StatusFields:
+def status_header(diagnostics: Mapping[str, object], warning: str = "") -> tuple[int, str]:
+    """``DiagnosticStatus.level`` and ``message`` of a step: :func:`status_level` and
+    :func:`status_message`, or with a ``warning`` (why the node warns, e.g. a dropped
+    message), :data:`LEVEL_WARN` and ``"<message>; <warning>"``."""
+    message = status_message(diagnostics)
+    if warning:
+        return LEVEL_WARN, f"{message}; {warning}"
+    return status_level(diagnostics), message
+
+
+def value_texts(values: Iterable[object]) -> list[str]:
+    """:func:`value_text` of each value, the commonest types (every step's) dispatched
+    inline."""
+    return [cast(str, val) if (kind := type(val)) is str else repr(val) if kind is float
+            else str(val) if kind is int else value_text(val) for val in values]
+
+
+def encode_status(diagnostics: Mapping[str, object], node: str,
+                  warning: str = "") -> StatusFields:
     """The ``DiagnosticStatus`` of one step's ``diagnostics.as_dict()``, published by
-    the node named ``node``."""
-    # value_text of each value, its commonest types (every step's) dispatched inline
-    texts = [cast(str, val) if (kind := type(val)) is str else repr(val) if kind is float
-             else str(val) if kind is int else value_text(val)
-             for val in diagnostics.values()]
+    the node named ``node`` (level and message by :func:`status_header`)."""
+    level, message = status_header(diagnostics, warning)
     return StatusFields(
-        level=status_level(diagnostics),
+        level=level,
         name=node,
-        message=status_message(diagnostics),
+        message=message,
         hardware_id=HARDWARE_ID,
-        values=tuple(zip(map(str, diagnostics), texts, strict=True)),
+        values=tuple(zip(map(str, diagnostics), value_texts(diagnostics.values()),
+                         strict=True)),
     )
 
 

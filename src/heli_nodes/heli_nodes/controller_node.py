@@ -23,7 +23,6 @@ diagnostics at WARN level.
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from collections.abc import Iterable, Mapping
 from typing import Any, ClassVar, Protocol
@@ -32,7 +31,6 @@ import numpy as np
 
 import node_runtime as rt
 from heli_contract.controller import Controller, ControllerConfig, make_controller
-from heli_contract.diagnostics import LEVEL_WARN, encode_status
 from heli_contract.parameters import ParameterInfo, parameter_map
 from heli_contract.topics import DIAGNOSTICS, JOINT_STATES, MOTOR_VOLTAGES, SETPOINT
 from heli_contract.validation import FieldError, is_sequence
@@ -197,11 +195,8 @@ class ControllerNode(rt.Node):
         if answer is None:
             return
         self._commands.publish(self._command_msg(answer.stamp_ns, answer.command.tolist()))
-        status = encode_status(answer.diagnostics, self.get_name())
-        if answer.warning:
-            status = dataclasses.replace(status, level=LEVEL_WARN,
-                                         message=f"{status.message}; {answer.warning}")
-        self._diagnostics.publish(self._diagnostics_msg(answer.stamp_ns, status))
+        self._diagnostics.publish(self._diagnostics_msg.encode(
+            answer.stamp_ns, answer.diagnostics, self.get_name(), answer.warning))
 
     def _log_drop(self, topic: str, reason: str) -> None:
         """Log a dropped message, at most once per topic every ``log_throttle`` s."""

@@ -23,14 +23,20 @@ for handing to ``publish``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from heli_contract.diagnostics import StatusFields
+from heli_contract.diagnostics import (
+    HARDWARE_ID,
+    StatusFields,
+    encode_status,
+    status_header,
+    value_text,
+)
 from heli_contract.topics import JOINT_NAMES
 
 __all__ = [
@@ -247,13 +253,21 @@ class ReusedFloatArray:
 class ReusedDiagnosticArray:
     """:func:`make_diagnostic_array` of one status for a publisher of one sample after
     another: one ``DiagnosticArray``, rebuilt when the status's name, hardware id or keys
-    (in order) change, else its stamp, level, message and values updated in place."""
+    (in order) change, else its stamp, level, message and values updated in place.
+
+    Called with a status's fields (:func:`~heli_contract.diagnostics.encode_status`), or
+    through :meth:`encode` with the step's diagnostics themselves, which formats only the
+    values that changed since the last :meth:`encode`.
+    """
 
     def __init__(self) -> None:
         self._msg: Any = None
         self._shape: tuple[str, str, int] = ("", "", -1)  # name, hardware id, key count
+        self._keys: tuple[str, ...] | None = None  # of the last encode(), in order
+        self._raw: list[object] = []  # its values
 
     def __call__(self, ns: int, fields: StatusFields) -> Any:
+        self._keys = None
         msg = self._msg
         if (fields.name, fields.hardware_id, len(fields.values)) == self._shape:
             status = msg.status[0]
@@ -270,3 +284,35 @@ class ReusedDiagnosticArray:
         msg = self._msg = make_diagnostic_array(ns, [fields])
         self._shape = (fields.name, fields.hardware_id, len(fields.values))
         return msg
+
+    def encode(self, ns: int, diagnostics: Mapping[str, object], node: str,
+               warning: str = "") -> Any:
+        """``self(ns, encode_status(diagnostics, node, warning))``: the same message.
+
+        A value equal to the last call's value of the same key, of the same plain type
+        (``str``, ``int``, ``bool``, a non-zero ``float``: ``0.0`` and ``-0.0`` are equal
+        but read differently), keeps its text; any other is formatted again."""
+        keys = tuple(diagnostics)
+        raw = list(diagnostics.values())
+        if keys != self._keys or (node, HARDWARE_ID) != self._shape[:2]:
+            msg = self(ns, encode_status(diagnostics, node, warning))
+            self._keys, self._raw = keys, raw
+            return msg
+        msg = self._msg
+        status = msg.status[0]
+        for kv, val, last in zip(status.values, raw, self._raw, strict=True):
+            kind = type(val)
+            if kind is type(last) and kind in _PLAIN and val == last and \
+                    (kind is not float or val):
+                continue
+            kv.value = value_text(val)
+        self._raw = raw
+        level, message = status_header(diagnostics, warning)
+        _set_stamp(msg.header.stamp, ns)
+        status.level = bytes([level])
+        status.message = message
+        return msg
+
+
+#: Value types whose equal values have equal texts (floats apart from 0.0 and -0.0).
+_PLAIN = frozenset({str, int, bool, float})

@@ -167,3 +167,41 @@ def test_reused_messages_equal_fresh_ones_sample_after_sample():
         assert msg == fresh and serialize(msg) == serialize(fresh)
         held.append(serialize(msg))
     assert len(set(held)) == len(steps)
+
+
+def test_a_reused_diagnostics_encoding_equals_a_fresh_status_sample_after_sample():
+    """``ReusedDiagnosticArray.encode`` gives the message of ``encode_status`` however the
+    values move: equal ones kept, changed ones formatted again, including values that are
+    equal but read differently (0.0 and -0.0, 1 and True), NaN, numpy and None values,
+    a warning, and changes of keys or node name."""
+    import math
+
+    import numpy as np
+
+    from heli_contract.diagnostics import encode_status
+    from heli_nodes.messages import ReusedDiagnosticArray, make_diagnostic_array
+
+    base = {"solver_status": "solved", "v": 18.25, "z": 0.0, "flag": 1, "step": 7,
+            "fallbacks": 0, "arr": np.array([1.0, 2.0]), "none": None}
+    steps = [
+        (10, base, "epsac", ""),
+        (20, base, "epsac", ""),                                          # all equal
+        (30, {**base, "z": -0.0, "flag": True}, "epsac", ""),              # equal, other text
+        (40, {**base, "v": math.nan, "flag": False}, "epsac", ""),
+        (50, {**base, "v": math.nan, "arr": np.array([3.0, 2.0])}, "epsac", "dropped"),
+        (60, {**base, "fallbacks": 2, "step": 8, "none": 1.5}, "epsac", ""),  # WARN
+        (70, {**base, "solver_status": "clipped", "z": np.float64(0.5)}, "epsac", ""),
+        (80, {"step": 9, **base}, "epsac", ""),                            # keys reordered
+        (90, base, "lqr", ""),                                            # another name
+        (100, base, "lqr", ""),
+    ]
+    reused = ReusedDiagnosticArray()
+    for ns, diagnostics, node, warning in steps:
+        msg = reused.encode(ns, diagnostics, node, warning)
+        fresh = make_diagnostic_array(ns, [encode_status(diagnostics, node, warning)])
+        assert msg == fresh and serialize(msg) == serialize(fresh), ns
+    fields = encode_status({**base, "v": 1.0}, "lqr")          # a call by fields between
+    assert reused(110, fields) == make_diagnostic_array(110, [fields])
+    msg = reused.encode(120, base, "lqr")
+    assert msg == make_diagnostic_array(120, [encode_status(base, "lqr")])
+
