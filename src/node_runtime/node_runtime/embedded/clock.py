@@ -243,7 +243,12 @@ class ROSClock(Clock):
         self._notify()
 
     def set_ros_time_override(self, time: Time) -> None:
-        self._override_ns = time.nanoseconds
+        self.set_ros_time_override_ns(time.nanoseconds)
+
+    def set_ros_time_override_ns(self, ns: int) -> None:
+        """:meth:`set_ros_time_override` from integer nanoseconds (the time source's
+        path: no ``Time`` built per ``/clock`` message)."""
+        self._override_ns = ns
         self._notify()
 
     def now_ns(self) -> int:

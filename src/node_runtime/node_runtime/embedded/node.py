@@ -21,7 +21,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from .client import Client
-from .clock import Clock, Duration, ROSClock, Time
+from .clock import Clock, Duration, ROSClock
 from .context import Context, default_context
 from .endpoint import Endpoint
 from .exceptions import (
@@ -471,7 +471,8 @@ class Node:
         """The time source: ``/clock`` sets the node's clock, as it arrives (an
         ``immediate`` subscription: not queued for the executor). Name-mangled, so that a
         subclass's own ``_on_clock`` (rclpy's Node has none) cannot replace it."""
-        self._clock.set_ros_time_override(Time.from_msg(msg.clock))
+        stamp = msg.clock
+        self._clock.set_ros_time_override_ns(stamp.sec * 1_000_000_000 + stamp.nanosec)
 
     # -- parameters ---------------------------------------------------------------------
     def declare_parameter(self, name: str, value: Any = None,

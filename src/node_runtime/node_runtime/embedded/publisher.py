@@ -125,7 +125,9 @@ class Publisher(Endpoint):
         payload, serialised here if a raw subscription needed it."""
         for sub in subscriptions:
             if message is not None and not sub.raw:
-                sub.deliver_message(copy_message(message), attachment)
+                # an immediate subscription (the time source) reads it before we return
+                sub.deliver_message(message if sub.immediate else copy_message(message),
+                                    attachment)
             else:
                 payload = _cdr(message, payload)
                 sub.deliver_payload(payload, attachment)
