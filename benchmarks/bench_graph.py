@@ -15,7 +15,8 @@ lockstep runs timed "+ listener".
    scenario's ``run ... over`` (the log lines' stamps; process start-up is printed apart).
    Each is timed with the loop's nodes alone (the targets' figures), then again with this
    process subscribed to ``diagnostics`` (what a recorder adds: the nodes serialise and
-   send every diagnostics message, and this process decodes it on the same two cores).
+   send every diagnostics message; this process takes the bytes, as a recorder does, and
+   decodes only the simulator's).
 2. **Real time at 100 Hz** over ``--duration`` s of a scenario of setpoint steps every 5 s
    (solidary EPSAC with clipping, one process per node): the simulator's state->command
    latency (its diagnostics: p50 and p99 over each window of 1024 samples, the median of
@@ -151,18 +152,26 @@ class Graph:
     def listen(self, on: bool) -> None:
         """Subscribe to ``diagnostics`` (``on``) or not: a subscriber in another process
         makes the nodes serialise and send every diagnostics message, so the lockstep runs
-        are timed both without and with it."""
+        are timed both without and with it. The subscription takes the CDR bytes, as a
+        recorder's does, and decodes only the simulator's statuses."""
         if on and self._listener is None:
             deep = self._rt.QoSProfile(depth=10_000,
                                        reliability=self._rt.ReliabilityPolicy.RELIABLE,
                                        durability=self._rt.DurabilityPolicy.VOLATILE)
             self._listener = self.node.create_subscription(
-                self._diagnostics_type, "diagnostics", self._on_diagnostics, deep)
+                self._diagnostics_type, "diagnostics", self._on_diagnostics, deep, raw=True)
         elif not on and self._listener is not None:
             self.node.destroy_subscription(self._listener)
             self._listener = None
 
-    def _on_diagnostics(self, msg: Any) -> None:
+    def _on_diagnostics(self, payload: bytes) -> None:
+        # raw, as a recorder subscribes: only the simulator's statuses are decoded, so
+        # the controller's (every sample) cost this process little CPU beside the loop
+        if b"heli_sim" not in payload[:96]:
+            return
+        from node_runtime.embedded.serialization import deserialize
+
+        msg: Any = deserialize(self._diagnostics_type, payload)
         self._statuses += [{kv.key: kv.value for kv in status.values}
                            for status in msg.status if status.name == "heli_sim"]
 
