@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 from .exceptions import ExternalShutdownException
 from .task import Future
 from .timer import Timer
+from .wake_queue import WakeQueue
 
 if TYPE_CHECKING:
     from .context import Context
@@ -58,7 +59,7 @@ class SingleThreadedExecutor:
         self._nodes: list[Node] = []
         self._node_order: tuple[Node, ...] = ()  # the same, replaced on change: read lock-free
         # None on the queue: a bare wake-up (look at the timers and for shutdown again)
-        self._queue: queue.SimpleQueue[Executable | None] = queue.SimpleQueue()
+        self._queue: WakeQueue[Executable | None] = WakeQueue()
         self._is_shutdown = False
         self._spinning = 0
         self._lock = threading.Lock()
