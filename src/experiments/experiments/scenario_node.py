@@ -13,8 +13,9 @@ parameters at their time.
 
 The process ends when the scenario is over (status 0), or with one line naming the node
 and the reason (status 1) when a change is refused or a node it needs does not appear
-within ``wait_timeout``: the clock, the subscribers of its topics (lockstep), the
-controller's answer, parameter service or reply. Run it with
+within ``wait_timeout``: the clock (its first message, and then its moving on), the
+subscribers of its topics (lockstep), the controller's answer, parameter service or
+reply. Run it with
 ``ros2 run experiments scenario_node`` (``ros2z run`` without ROS 2); ``--help`` lists its
 parameters.
 """
@@ -108,6 +109,7 @@ class ScenarioNode(rt.Node):
         self._subscribed = False  # both topics have had a subscriber
         self._service_seen = False
         self._waiting: tuple[str, float] | None = None  # what it waits for, since when
+        self._clock_moved_at: float | None = None  # wall time the clock last moved on
         self._request: tuple[int, Any, float] | None = None  # (k, future, sent at)
         self._ending = False
         self._timer = self.create_timer(_CHECK_PERIOD, self._check,
@@ -148,6 +150,7 @@ class ScenarioNode(rt.Node):
     def _on_clock(self, msg: Any) -> None:
         k = self._sample_of(stamp_ns(msg.clock))
         if self.pacer.clock_k is None or k > self.pacer.clock_k:
+            self._clock_moved_at = time.monotonic()
             self._progress()
         self.pacer.on_clock(k)
         self._pump()
@@ -243,8 +246,11 @@ class ScenarioNode(rt.Node):
 
     # -- bounded waits -----------------------------------------------------------------
     def _progress(self) -> None:
-        """Something it waits for moved: the wait for it starts again."""
+        """Something it waits for moved: the wait for it, and for the clock, starts
+        again."""
         self._waiting = None
+        if self._clock_moved_at is not None:
+            self._clock_moved_at = time.monotonic()
 
     def _check_waits(self) -> None:
         now = time.monotonic()
@@ -285,6 +291,13 @@ class ScenarioNode(rt.Node):
                    f" t = {due * self.scenario.Ts:g} s"
         else:
             self._waiting = None
+            moved = self._clock_moved_at
+            if moved is not None and now - moved > self.wait_timeout:
+                k = self.pacer.clock_k
+                self._fail(f"{self.resolve_topic_name(CLOCK.name)} has not moved for"
+                           f" {self.wait_timeout:g} s, at t = {k * self.scenario.Ts:g} s"
+                           f" (sample {k} of {self.player.n_steps}): is heli_sim_node still"
+                           " running?")
             return
         if self._waiting is None or self._waiting[0] != what:
             self._waiting = (what, now)

@@ -308,6 +308,18 @@ def test_without_a_clock_it_exits_naming_it(procs, probe):
     assert probe.highest(probe.setpoints) == 10
 
 
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_clock_that_stops_moving_ends_it_naming_the_clock(procs, probe, mode):
+    proc = _start(procs, "scenario:=smoke", f"mode:={mode}", "wait_timeout:=1.0")
+    probe.spin_until(lambda: probe.node.count_subscribers("clock") > 0, what="clock subscriber")
+    for k in range(6):                     # the clock moves on, then stops at sample 5
+        probe.publish_clock(k)
+        probe.spin_until(lambda w=k: probe.highest(probe.setpoints) >= w, what=f"sample {k}")
+    assert _exit_status(proc, probe) == 1
+    assert proc.matching(r"^scenario_node: /clock has not moved for 1 s, at t = 0.05 s"
+                         r" \(sample 5 of \d+\): is heli_sim_node still running\?$")
+
+
 def test_real_time_publishes_each_sample_at_its_time_and_sets_parameters_then(
         procs, probe, switch_file):
     proc = _start(procs, f"scenario:={switch_file}", "controller:=epsac",
