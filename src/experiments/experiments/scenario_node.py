@@ -291,13 +291,13 @@ class ScenarioNode(rt.Node):
                    f" t = {due * self.scenario.Ts:g} s"
         else:
             self._waiting = None
-            moved = self._clock_moved_at
-            if moved is not None and now - moved > self.wait_timeout:
-                k = self.pacer.clock_k
+            moved, reached = self._clock_moved_at, self.pacer.clock_k
+            if moved is not None and reached is not None and \
+                    now - moved > self.wait_timeout:
                 self._fail(f"{self.resolve_topic_name(CLOCK.name)} has not moved for"
-                           f" {self.wait_timeout:g} s, at t = {k * self.scenario.Ts:g} s"
-                           f" (sample {k} of {self.player.n_steps}): is heli_sim_node still"
-                           " running?")
+                           f" {self.wait_timeout:g} s, at t = {reached * self.scenario.Ts:g}"
+                           f" s (sample {reached} of {self.player.n_steps}): is"
+                           " heli_sim_node still running?")
             return
         if self._waiting is None or self._waiting[0] != what:
             self._waiting = (what, now)
