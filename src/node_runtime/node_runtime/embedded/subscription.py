@@ -117,7 +117,8 @@ class Subscription(Endpoint):
             self._queue(msg, attachment)
 
     def _run_now(self, msg: Any, attachment: bytes | None) -> None:
-        """An ``immediate`` subscription's callback, on the thread the sample came on."""
+        """The callback on one sample, on this thread: the executor's for a queued sample,
+        the one the sample came on for an ``immediate`` subscription."""
         if attachment is not None:
             self._last_attachment = attachment
         self.stats.delivered += 1
@@ -157,12 +158,7 @@ class Subscription(Endpoint):
             msg, attachment = self._inbox.popleft()
         except IndexError:
             return False
-        if attachment is not None:
-            self._last_attachment = attachment
-        self.stats.delivered += 1
-        ok, _ = self._node.run_callback(self.callback, (msg,), what=self._what)
-        if not ok:
-            self.stats.callback_errors += 1
+        self._run_now(msg, attachment)
         return True
 
     def get_publisher_count(self) -> int:
