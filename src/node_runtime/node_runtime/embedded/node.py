@@ -320,9 +320,17 @@ class Node:
                             qos_profile: QoSProfile | int, *, callback_group: Any = None,
                             event_callbacks: Any = None, qos_overriding_options: Any = None,
                             raw: bool = False) -> Subscription:
+        return self.__subscription(msg_type, topic, callback, as_profile(qos_profile), raw=raw)
+
+    def __subscription(self, msg_type: type[Message], topic: str,
+                      callback: Callable[[Any], Any], qos: QoSProfile, *, raw: bool = False,
+                      immediate: bool = False) -> Subscription:
+        """:meth:`create_subscription`, and the time source's ``immediate`` one
+        (name-mangled, like :meth:`__on_clock`: a user's ``self._subscription = ...``
+        must not replace it)."""
         self._check_alive()
-        sub = Subscription(self, msg_type, self.resolve_topic_name(topic), callback,
-                           as_profile(qos_profile), raw=raw)
+        sub = Subscription(self, msg_type, self.resolve_topic_name(topic), callback, qos,
+                           raw=raw, immediate=immediate)
         self._subscriptions.add(sub)
         return sub
 
@@ -442,12 +450,9 @@ class Node:
     # -- time ---------------------------------------------------------------------------
     def _set_sim_time(self, enabled: bool) -> None:
         if enabled and self._clock_sub is None:
-            self._check_alive()
-            self._clock_sub = Subscription(
-                self, get_message("rosgraph_msgs/msg/Clock"), self.resolve_topic_name("/clock"),
-                self.__on_clock, QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
-                immediate=True)
-            self._subscriptions.add(self._clock_sub)
+            self._clock_sub = self.__subscription(
+                get_message("rosgraph_msgs/msg/Clock"), "/clock", self.__on_clock,
+                QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT), immediate=True)
         elif not enabled and self._clock_sub is not None:
             self._clock_sub.destroy()
             self._clock_sub = None
