@@ -51,7 +51,7 @@ COUNTERS: tuple[str, ...] = (
 
 
 class _Once:
-    """A value made on first call, then kept."""
+    """A value made on first call, then kept; or discarded unmade."""
 
     __slots__ = ("_make", "_value")
 
@@ -64,6 +64,18 @@ class _Once:
             self._value, self._make = self._make(), None
         assert self._value is not None
         return self._value
+
+    def discard(self) -> bool:
+        """Never make the value (a call then raises ``RuntimeError``); whether it was
+        still unmade."""
+        if self._make is None or self._make is _discarded:
+            return False
+        self._make = _discarded
+        return True
+
+
+def _discarded() -> dict[str, Any]:
+    raise RuntimeError("these diagnostics were discarded (Answer.discard_diagnostics)")
 
 
 @dataclass(frozen=True)
@@ -83,6 +95,7 @@ class Answer:
     warning: str
     repeated: bool
     _diagnostics: Callable[[], dict[str, Any]] = field(repr=False, compare=False)
+    _discard: Callable[[], None] = field(repr=False, compare=False)
 
     @property
     def diagnostics(self) -> dict[str, Any]:
@@ -91,8 +104,18 @@ class Answer:
         ``last_drop`` (the last dropped message's reason), as they were when the answer
         was given. Made on first read, so that a node can publish the command before
         building them (the loop fixes the step's controller diagnostics before the
-        controller steps again)."""
+        controller steps again, while an answer of the step may still read them).
+
+        Raises:
+            RuntimeError: after :meth:`discard_diagnostics`.
+        """
         return self._diagnostics()
+
+    def discard_diagnostics(self) -> None:
+        """Declare that this answer's diagnostics will not be read (no one subscribes to
+        them): they are never made, and the controller's for the step are made only if
+        another answer of it still needs them."""
+        self._discard()
 
 
 @dataclass(frozen=True)
@@ -102,7 +125,7 @@ class _State:
     position: FloatArray
 
 
-@dataclass(frozen=True)
+@dataclass
 class _Step:
     """What the last step produced, kept for a repeated state."""
 
@@ -110,6 +133,7 @@ class _Step:
     command: FloatArray
     controller_diagnostics: _Once  # the controller's as_dict() of this step, made once
     setpoint: FloatArray
+    readers: int = 0  # answers given of this step, less those discarded unread
 
 
 class ControllerLoop:
@@ -184,7 +208,7 @@ class ControllerLoop:
     def reconfigure(self, **changes: Any) -> None:
         """``controller.reconfigure(**changes)``, the last step's diagnostics fixed first
         (a repeated answer still reports the step as it was)."""
-        self._fix_last_diagnostics()
+        self._fix_last_diagnostics(always=True)  # a repeated answer may come after
         self.controller.reconfigure(**changes)
 
     def dropped(self, topic: str, reason: str) -> None:
@@ -211,11 +235,13 @@ class ControllerLoop:
         self._pending = None
         return self._step(state, setpoint)
 
-    def _fix_last_diagnostics(self) -> None:
+    def _fix_last_diagnostics(self, *, always: bool = False) -> None:
         """Make the last step's controller diagnostics now, before the controller moves on
-        (its ``diagnostics`` describe its latest step and configuration only)."""
-        if self._last is not None:
-            self._last.controller_diagnostics()
+        (its ``diagnostics`` describe its latest step and configuration only): if an
+        answer of the step may still read them, or ``always``."""
+        last = self._last
+        if last is not None and (always or last.readers > 0):
+            last.controller_diagnostics()
 
     def _step(self, state: _State, setpoint: FloatArray) -> Answer | None:
         self._fix_last_diagnostics()
@@ -231,18 +257,24 @@ class ControllerLoop:
         return self._publish(self._last, repeated=False)
 
     def _publish(self, step: _Step, *, repeated: bool) -> Answer:
-        own: dict[str, Any] = {"mode": self.mode}
-        for name, value in zip(JOINT_NAMES, step.setpoint, strict=True):
-            own[f"setpoint_{name}"] = float(value)
-        own.update(self.counters)
-        own["last_drop"] = self.last_drop
-        warning = self.last_drop if self._warn_left > 0 else ""
+        mode, counters, last_drop = self.mode, self.counters.copy(), self.last_drop
+        warning = last_drop if self._warn_left > 0 else ""
         self._warn_left = max(self._warn_left - 1, 0)
         of_controller = step.controller_diagnostics
 
         def diagnostics() -> dict[str, Any]:
             out = dict(of_controller())
-            out.update(own)
+            out["mode"] = mode
+            for name, value in zip(JOINT_NAMES, step.setpoint, strict=True):
+                out[f"setpoint_{name}"] = float(value)
+            out.update(counters)
+            out["last_drop"] = last_drop
             return out
-        return Answer(step.stamp_ns, step.command.copy(), warning, repeated,
-                      _Once(diagnostics))
+
+        once = _Once(diagnostics)
+
+        def discard() -> None:
+            if once.discard():
+                step.readers -= 1
+        step.readers += 1
+        return Answer(step.stamp_ns, step.command.copy(), warning, repeated, once, discard)

@@ -195,6 +195,9 @@ class ControllerNode(rt.Node):
         if answer is None:
             return
         self._commands.publish(self._command_msg(answer.stamp_ns, answer.command.tolist()))
+        if self._diagnostics.get_subscription_count() == 0:
+            answer.discard_diagnostics()  # no one would receive them: not even made
+            return
         self._diagnostics.publish(self._diagnostics_msg.encode(
             answer.stamp_ns, answer.diagnostics, self.get_name(), answer.warning))
 

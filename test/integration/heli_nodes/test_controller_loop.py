@@ -122,6 +122,60 @@ def test_diagnostics_read_late_still_describe_their_own_answer():
     assert third is not None and third.diagnostics["step"] == 3
 
 
+class CountingDiagnostics:
+    """A controller whose ``diagnostics`` reads are counted (the loop's only way to make
+    the controller's diagnostics)."""
+
+    def __init__(self, controller) -> None:
+        self._controller = controller
+        self.reads = 0
+
+    def __getattr__(self, name):
+        return getattr(self._controller, name)
+
+    @property
+    def diagnostics(self):
+        self.reads += 1
+        return self._controller.diagnostics
+
+
+def test_discarded_diagnostics_are_never_made():
+    """An answer whose diagnostics are discarded (no one subscribes to them) makes
+    neither its own nor, at the next step, the controller's; reading them raises."""
+    controller = CountingDiagnostics(make_controller("epsac", {}))
+    lp = ControllerLoop(controller, "lockstep")
+    for k in range(3):
+        lp.on_setpoint(t(k), np.array([0.2, 0.1]))
+    first = lp.on_state(t(0), Y, V)
+    assert first is not None
+    first.discard_diagnostics()
+    first.discard_diagnostics()  # twice is once
+    second = lp.on_state(t(1), Y, V)
+    assert second is not None and controller.reads == 0
+    with pytest.raises(RuntimeError, match="discarded"):
+        first.diagnostics  # noqa: B018
+    third = lp.on_state(t(2), Y, V)  # second is still unread: made before this step
+    assert third is not None and controller.reads == 1
+    assert second.diagnostics["step"] == 2 and third.diagnostics["step"] == 3
+
+
+def test_a_repeated_answer_after_a_discarded_one_describes_its_step():
+    """The controller's diagnostics of a step whose first answer was discarded are still
+    made for a repeated answer: after a reconfigure too, they are the step's own."""
+    lp = loop()
+    lp.on_setpoint(t(0), np.array([0.2, 0.1]))
+    first = lp.on_state(t(0), Y, V)
+    assert first is not None
+    first.discard_diagnostics()
+    lp.reconfigure(strategy="selfish")
+    again = lp.on_state(t(0), Y, V)
+    assert again is not None and again.repeated
+    assert again.diagnostics["strategy"] == "solidary" and again.diagnostics["step"] == 1
+    assert (again.diagnostics["answered"], again.diagnostics["reanswers"]) == (1, 1)
+    again.discard_diagnostics()  # already read: keeps them
+    assert again.diagnostics["step"] == 1
+
+
 def test_held_setpoints_are_bounded_and_the_overflow_counted():
     lp = loop(setpoint_buffer=3)
     for k in range(5):

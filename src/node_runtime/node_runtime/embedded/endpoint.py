@@ -84,6 +84,8 @@ class Endpoint:
         self.stats = EndpointStats()
         self._token: Any = None
         self._destroyed = False
+        #: (graph generation, kind, count) of the last :meth:`_count_matching`
+        self._matching_count: tuple[int, EntityKind, int] | None = None
 
     @property
     def node(self) -> Node:
@@ -144,5 +146,14 @@ class Endpoint:
         self._token = None
 
     def _count_matching(self, kind: EntityKind) -> int:
-        return sum(1 for t in self._context.graph.tokens(kind)
-                   if t.topic == self._name and t.type_hash == self._type_hash)
+        """The graph's ``kind`` endpoints of this topic and type (this process's too),
+        counted again only when the graph has changed: cheap enough to ask per sample."""
+        graph = self._context.graph
+        generation = graph.generation  # read first: a change while counting recounts
+        cached = self._matching_count
+        if cached is not None and cached[0] == generation and cached[1] is kind:
+            return cached[2]
+        count = sum(1 for t in graph.tokens(kind)
+                    if t.topic == self._name and t.type_hash == self._type_hash)
+        self._matching_count = (generation, kind, count)
+        return count
