@@ -59,7 +59,8 @@ class ControllerDriver:
         self.events: list[Any] = []
         self.node.create_subscription(Float64MultiArray, "motor_voltages", self._on_command,
                                       qos)
-        self.node.create_subscription(DiagnosticArray, "diagnostics", self._on_status, qos)
+        self._diagnostics_args = (DiagnosticArray, "diagnostics", self._on_status, qos)
+        self.status_sub: Any = self.node.create_subscription(*self._diagnostics_args)
         ParameterEvent = rt.get_message("rcl_interfaces/msg/ParameterEvent")
         self.node.create_subscription(ParameterEvent, "/parameter_events", self.events.append,
                                       rt.qos_profile_parameter_events)
@@ -94,6 +95,14 @@ class ControllerDriver:
             and node.count_publishers("motor_voltages") >= 1
             and node.count_publishers("diagnostics") >= 1), timeout)
         assert ok, "the controller node did not join the graph"
+
+    def listen_to_diagnostics(self, on: bool) -> None:
+        """Subscribe to ``diagnostics`` again (``on``) or drop the subscription."""
+        if on and self.status_sub is None:
+            self.status_sub = self.node.create_subscription(*self._diagnostics_args)
+        elif not on and self.status_sub is not None:
+            self.node.destroy_subscription(self.status_sub)
+            self.status_sub = None
 
     def publish_setpoint(self, k: int, setpoint: Sequence[float]) -> None:
         self.setpoint_pub.publish(make_joint_state(t_ns(k), setpoint))

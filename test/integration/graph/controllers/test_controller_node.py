@@ -323,6 +323,35 @@ def test_repeated_joint_states_get_the_cached_answer_without_a_step(procs, drive
     assert loop.statuses[-1].values["step"] == "30"
 
 
+def test_without_a_diagnostics_subscriber_the_loop_goes_on_and_counts(procs, driver):
+    """No one subscribed to ``diagnostics``: the node answers every sample (it neither
+    makes nor sends the diagnostics then). A subscriber that joins gets them, with the
+    counters and the controller's step counting every sample answered meanwhile."""
+    node = start(procs, "epsac")
+    driver.wait_connected()
+    loop = Loop(driver, "epsac", {})
+    loop.run(5)
+    driver.listen_to_diagnostics(False)
+    for _ in range(20):
+        position, velocity = loop.measurement()
+        setpoint = setpoint_at(loop.k)
+        driver.publish_setpoint(loop.k, setpoint)
+        driver.publish_state(loop.k, position, velocity)
+        assert driver.spin_until(lambda: t_ns(loop.k) in driver.commands, 10.0)
+        command = driver.commands[t_ns(loop.k)][0]
+        expected = loop.twin_step(position, velocity, setpoint)
+        assert np.max(np.abs(command - expected)) <= 1e-12
+        loop.plant.step(command)
+        loop.k += 1
+    assert not any(k >= t_ns(5) for k in driver.statuses)
+    driver.listen_to_diagnostics(True)
+    loop.run(5)  # answered again while the node learns of the subscriber (reanswers)
+    last = loop.statuses[-1].values
+    assert (int(last["answered"]), int(last["step"])) == (30, 30)
+    assert last["last_drop"] == "" and int(last["dropped_joint_states"]) == 0
+    assert not node.matching(r"raised|Traceback"), node.lines[-20:]
+
+
 # ---------------------------------------------------------------------- real time
 def test_realtime_answers_at_once_with_the_newest_setpoint(procs, driver):
     start(procs, "epsac", "mode:=realtime")
