@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/loop_profile.py [--scenario exp2_constrained]
                                                 [--controller solidary-clipping]
-                                                [--no-wrappers]
+                                                [--no-wrappers] [--listen]
 
 Runs ``heli_loop`` (the simulator, the scenario's controller node and ``scenario_node`` on
 one executor, in lockstep) in this process, through a ``zenoh_router`` process on a free
@@ -13,6 +13,11 @@ scenario's end (per sample and as a real-time factor) and, per function, its cal
 time per call and its time per sample, the largest first. The wrappers add about 0.5 µs
 a call: compare the parts with each other and with the loop's time without them
 (``--no-wrappers``), not with other machines.
+
+The controller node makes and publishes its per-sample diagnostics only while someone
+subscribes to ``diagnostics``; alone, the loop has no such subscriber. ``--listen`` starts
+one in another process first (raw, as the recorder subscribes), so that the profile shows
+what a recorded run costs: the diagnostics made, serialised and sent every sample.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import functools
 import importlib
 import os
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -52,6 +58,22 @@ TIMED: tuple[tuple[str, str | None, str], ...] = (
     ("experiments.scenario_node", "ScenarioNode", "_on_clock"),
     ("experiments.scenario_node", "ScenarioNode", "_publish"),
 )
+#: The ``--listen`` subscriber: a process that takes the CDR bytes of ``diagnostics``.
+LISTENER = """
+import node_runtime as rt
+from node_runtime.msg import DiagnosticArray
+
+rt.init(args=["loop_profile_listener"])
+node = rt.Node("loop_profile_listener", start_parameter_services=False)
+qos = rt.QoSProfile(depth=10000, reliability=rt.ReliabilityPolicy.RELIABLE,
+                    durability=rt.DurabilityPolicy.VOLATILE)
+node.create_subscription(DiagnosticArray, "diagnostics", lambda payload: None, qos, raw=True)
+print("listening", flush=True)
+try:
+    rt.spin(node)
+except KeyboardInterrupt:
+    pass
+"""
 _STAMP = re.compile(r"^\[INFO\] \[(\d+\.\d+)\] \[[^\]]+\]: (.*)$")
 
 
@@ -83,6 +105,8 @@ def main() -> int:
     parser.add_argument("--controller", default="solidary-clipping")
     parser.add_argument("--no-wrappers", action="store_true",
                         help="time the loop only (what the wrappers cost)")
+    parser.add_argument("--listen", action="store_true",
+                        help="a diagnostics subscriber in another process, as a recorder")
     args = parser.parse_args()
     directory = Path(tempfile.mkdtemp(prefix="loop_profile_"))
     port = free_port()
@@ -96,10 +120,17 @@ def main() -> int:
     router = subprocess.Popen([sys.executable, "-m", "node_runtime.router", "--listen",
                                f"tcp/127.0.0.1:{port}"], stdout=subprocess.PIPE, text=True)
     log = directory / "loop.log"
+    listener: subprocess.Popen[str] | None = None
     try:
         assert router.stdout is not None
         if "zenoh_router: ready" not in router.stdout.readline():
             raise RuntimeError("the router did not start")
+        if args.listen:
+            listener = subprocess.Popen([sys.executable, "-c", LISTENER],
+                                        stdout=subprocess.PIPE, text=True)
+            assert listener.stdout is not None
+            if "listening" not in listener.stdout.readline():
+                raise RuntimeError("the diagnostics listener did not start")
         totals: dict[str, list[float]] = collections.defaultdict(lambda: [0, 0.0])
         for module, owner, name in () if args.no_wrappers else TIMED:
             _wrap(totals, module, owner, name)
@@ -117,6 +148,13 @@ def main() -> int:
                 os.dup2(saved, 2)
                 os.close(saved)
     finally:
+        if listener is not None:
+            listener.send_signal(signal.SIGINT)
+            try:
+                listener.wait(10)
+            except subprocess.TimeoutExpired:
+                listener.kill()
+                listener.wait(10)
         router.terminate()
         router.wait(10)
     stamps: dict[str, float] = {}
@@ -138,7 +176,8 @@ def main() -> int:
     print(f"loop_profile: {args.scenario} / {args.controller}, {n} samples: "
           f"{wall:.3f} s from sample 0 to the end, {wall / n * 1e6:.0f} us per sample, "
           f"{sim_s / wall:.1f}x real time "
-          f"({'no wrappers' if args.no_wrappers else 'with the wrappers'})")
+          f"({'no wrappers' if args.no_wrappers else 'with the wrappers'}"
+          f"{', a diagnostics subscriber in another process' if args.listen else ''})")
     print(f"{'function':48s} {'calls':>7s} {'us/call':>8s} {'us/sample':>10s}")
     for label, (calls, seconds) in sorted(totals.items(), key=lambda kv: -kv[1][1]):
         if calls:
