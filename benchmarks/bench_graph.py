@@ -14,8 +14,9 @@ lockstep runs timed "+ listener".
    sim time over the wall time from the simulator's ``sample 0 published`` to the
    scenario's ``run ... over`` (the log lines' stamps; process start-up is printed apart).
    Each is timed with the loop's nodes alone (the targets' figures), then again with this
-   process subscribed to ``diagnostics`` (what a recorder adds: the nodes serialise and
-   send every diagnostics message; this process takes the bytes, as a recorder does, and
+   process subscribed to ``diagnostics`` (what a recorder adds: the controller node makes
+   its per-sample diagnostics only while someone subscribes, so then it makes, serialises
+   and sends one every sample; this process takes the bytes, as a recorder does, and
    decodes only the simulator's).
 2. **Real time at 100 Hz** over ``--duration`` s of a scenario of setpoint steps every 5 s
    (solidary EPSAC with clipping, one process per node): the simulator's state->command
@@ -403,7 +404,8 @@ def main() -> int:
     try:
         def lockstep() -> None:
             print("the loop's nodes alone, then with this process subscribed to diagnostics "
-                  "(+ listener: every diagnostics message serialised and sent to it)")
+                  "(+ listener: the controller's diagnostics made, serialised and sent "
+                  "every sample)")
             print(f"{'run':<42}{'per node':>10}{'(start-up)':>12}{'+ listener':>12}"
                   f"{'one process':>13}{'(start-up)':>12}{'+ listener':>12}")
             rows = []
