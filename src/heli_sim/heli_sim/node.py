@@ -128,13 +128,15 @@ class HeliSimNode(rt.Node):
     # -- publishing ----------------------------------------------------------------
 
     def _send(self, sample: Sample) -> None:
-        """Publish ``clock(t_k)`` (when enabled) and ``joint_states(k)``."""
+        """Publish ``clock(t_k)`` (when enabled) and ``joint_states(k)``; the latency of
+        sample ``k`` counts from the latter (:meth:`SimLoop.sent`)."""
         if self._publish_clock:
             msg = self._clock_msg
             msg.clock.sec, msg.clock.nanosec = divmod(sample.stamp_ns, _NS)
             self._clock_pub.publish(msg)
-        self._state_pub.publish(self._state_msg(sample.stamp_ns, sample.position,
-                                                sample.velocity))
+        state = self._state_msg(sample.stamp_ns, sample.position, sample.velocity)
+        self._loop.sent(sample.k, time.monotonic())
+        self._state_pub.publish(state)
 
     def _on_diagnostics(self) -> None:
         status = self._reporter.report(self._loop)

@@ -386,6 +386,19 @@ def test_latency_is_counted_from_the_first_publication_of_each_sample() -> None:
     assert summary["latency_p50_s"] == pytest.approx(0.01)
 
 
+def test_latency_counts_from_when_the_node_sends_the_state() -> None:
+    """``sent(k, t)`` moves sample k's origin to its first publication (after the plant
+    step and the clock), once: a resend's ``sent`` and one for another sample do not."""
+    sim = loop("realtime")
+    sim.sent(0, 0.002)
+    sim.sent(0, 0.004)  # a second publication of sample 0
+    sim.sent(5, 0.003)  # not a sample in flight
+    sim.offer_command(ns(0), (1.0, 1.0), 0.006)
+    sim.tick(0.01)
+    sim.offer_command(ns(1), (1.0, 1.0), 0.013)  # sample 1: no sent(), from its tick
+    assert sim.latency.recent().tolist() == pytest.approx([0.004, 0.003])
+
+
 def test_realtime_late_answers_count_their_latency_once() -> None:
     sim = loop("realtime")
     sim.tick(0.01)  # sample 0 unanswered: late
