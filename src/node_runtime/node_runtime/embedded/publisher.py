@@ -115,7 +115,9 @@ class Publisher(Endpoint):
         local = self._route.subscriptions
         if local:
             payload = self._deliver_local(local, message, payload, attachment)
-        if self._pub.matching_status.matching and (not local or self._remote_subscriber()):
+        # the graph cache first: with local subscriptions and no remote one known, Zenoh's
+        # matching status (a call into Zenoh) is not needed
+        if (not local or self._remote_subscriber()) and self._pub.matching_status.matching:
             self._pub.put(_cdr(message, payload), attachment=attachment)
 
     @staticmethod
