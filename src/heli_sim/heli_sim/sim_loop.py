@@ -231,9 +231,9 @@ class SimLoop:
         self.sample: Sample | None = None
         self._published_at = now  # wall time of the first publication of sample k
         self._sent_at = now  # of the latest publication (resends included)
-        # Publication time, whether answered and whether the time is the publication's
-        # own (sent), of the last samples (ring by k).
-        self._history: list[list[Any]] = [[-1, 0.0, True, True] for _ in range(_HISTORY)]
+        # Publication time and whether answered, of the last samples (ring by k).
+        self._history: list[list[Any]] = [[-1, 0.0, True] for _ in range(_HISTORY)]
+        self._sent_k = -1  # the last sample whose publication time came from sent()
         self._command: Pair | None = None  # the command for t_k, once it came
         self._held: Pair | None = None  # the last command applied from a message; None: safe
         self._tau_buffer: dict[int, Pair] = {}  # disturbances by sample
@@ -390,8 +390,8 @@ class SimLoop:
         the ``now`` it was made at (the plant step and the ``clock`` publication come in
         between). Later calls for the same sample (resends) change nothing."""
         entry = self._history[k % _HISTORY]
-        if entry[0] == k and not entry[3]:
-            entry[1], entry[3] = now, True
+        if entry[0] == k and k > self._sent_k:
+            entry[1], self._sent_k = now, k
 
     def _answered(self, j: int, now: float) -> None:
         """Record the latency of the first answer to sample ``j`` (if still known)."""
@@ -496,7 +496,7 @@ class SimLoop:
         self.sample = sample
         self._published_at = self._sent_at = now
         entry = self._history[k % _HISTORY]
-        entry[0], entry[1], entry[2], entry[3] = k, now, False, False
+        entry[0], entry[1], entry[2] = k, now, False
         return sample
 
 
