@@ -20,8 +20,8 @@ lockstep runs timed "+ listener".
    decodes only the simulator's).
 2. **Real time at 100 Hz** over ``--duration`` s of a scenario of setpoint steps every 5 s
    (solidary EPSAC with clipping, one process per node): the simulator's state->command
-   latency (its diagnostics: p50 and p99 over each window of 1024 samples, the median of
-   the windows' p50 and the worst window's p99 printed; target p99 <= 2 ms), its late
+   latency (its last diagnostics: p50 and p99 over the whole run, target p99 <= 2 ms;
+   beside them the worst p99 of the run's disjoint windows of 1024 samples), its late
    samples (target 0, at most 1 %), and the CPU of each node process (utime + stime from
    ``/proc/<pid>/stat`` over the run, as a share of one core).
 3. **The highest rate**: the same run, ``--rate-duration`` s each, at Ts = 10, 5, 2 and
@@ -38,7 +38,6 @@ import argparse
 import os
 import re
 import signal
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -51,6 +50,8 @@ import yaml
 from loopback import free_port
 from node_stacks import node_stacks
 from proc_stats import cpu_seconds, load_average
+
+from heli_sim.sim_loop import LATENCY_WINDOW
 
 PY = sys.executable
 #: Every controller of both experiments.
@@ -355,19 +356,19 @@ def realtime_run(graph: Graph, duration: float, Ts: float) -> dict[str, Any]:
     windows = _latency_windows(statuses)
     steps, late = int(last["steps"]), int(last["late"])
     return {"Ts": Ts, "steps": steps, "late": late, "late_share": late / max(1, steps),
-            "p50_ms": statistics.median(w[0] for w in windows) * 1e3,
-            "p99_ms": max(w[1] for w in windows) * 1e3,
+            "p50_ms": float(last["latency_run_p50_s"]) * 1e3,
+            "p99_ms": float(last["latency_run_p99_s"]) * 1e3,
+            "worst_window_p99_ms": max(w[1] for w in windows) * 1e3,
             "max_ms": float(last["latency_max_s"]) * 1e3,
             "count": int(last["latency_count"]), "windows": len(windows), "cpu": sampler.shares(),
             "watchdog": int(last["watchdog_activations"])}
 
 
 def _latency_windows(statuses: list[dict[str, str]]) -> list[tuple[float, float]]:
-    """(p50, p99) s of disjoint windows of the simulator's latency: a report each time
+    """(p50, p99) s of disjoint windows of the simulator's latency (how even the tail is
+    over the run, beside the run's own percentiles): a report each time
     ``latency_count`` has grown by the window (1024 samples) since the last one taken,
     and the last report."""
-    from heli_sim.sim_loop import LATENCY_WINDOW
-
     taken: list[tuple[float, float]] = []
     counted = 0
     for s in statuses:
@@ -432,9 +433,10 @@ def main() -> int:
         def realtime() -> None:
             graph.listen(True)  # the simulator's latency figures come on diagnostics
             r = realtime_run(graph, args.duration, 0.01)
-            print(f"{r['steps']} samples at 100 Hz, {r['count']} latencies in {r['windows']} "
-                  f"windows: state->command p50 {r['p50_ms']:.3f} ms, p99 {r['p99_ms']:.3f} ms "
-                  f"(worst window), max {r['max_ms']:.3f} ms; late {r['late']} "
+            print(f"{r['steps']} samples at 100 Hz, {r['count']} latencies: state->command "
+                  f"p50 {r['p50_ms']:.3f} ms, p99 {r['p99_ms']:.3f} ms over the run (worst "
+                  f"of {r['windows']} windows of {LATENCY_WINDOW}: p99 "
+                  f"{r['worst_window_p99_ms']:.3f} ms), max {r['max_ms']:.3f} ms; late {r['late']} "
                   f"({r['late_share'] * 100:.2f} %); watchdog expiries {r['watchdog']}")
             print("CPU per node process (share of one core over the run): "
                   + ", ".join(f"{n} {v * 100:.1f} %" for n, v in r["cpu"].items()))

@@ -66,8 +66,8 @@ before it (the recorder's flush interval is 0.5 s; in lockstep a second holds mo
 **Unexpected deaths**: any process of the graph that exits without being told to.
 
 **Soak** (``--soak SECONDS``, real time only): the graph for that long, then the
-simulator's late samples, its state->command latency (p50: median of its 1024-sample
-windows, p99: the worst window's, max: over the run) and the resident memory (VmRSS) of
+simulator's late samples, its state->command latency over the whole run (p50, p99 and
+max, from its last report) and the resident memory (VmRSS) of
 every process 10 s after the start and at the end. Target: no process grows by more
 than :data:`RSS_GROWTH_LIMIT_KB` kB and :data:`RSS_GROWTH_LIMIT` of its start, no sample
 lost, no death.
@@ -86,7 +86,6 @@ import random
 import re
 import shutil
 import signal
-import statistics
 import struct
 import subprocess
 import sys
@@ -1272,22 +1271,11 @@ def soak(args: argparse.Namespace, out: Path, domain_id: int) -> dict[str, Any]:
                               "rss_start_kb": rss_start, "rss_end_kb": rss_end,
                               "bag_notes": notes, "minutes": minutes}
     if statuses:
-        from heli_sim.sim_loop import LATENCY_WINDOW
-
-        windows, counted = [], 0
-        for s in statuses:
-            n = int(s.values.get("latency_count", "0"))
-            if n >= counted + LATENCY_WINDOW:
-                windows.append((float(s.values["latency_p50_s"]),
-                                float(s.values["latency_p99_s"])))
-                counted = n
-        last = statuses[-1].values
-        if not windows:
-            windows.append((float(last["latency_p50_s"]), float(last["latency_p99_s"])))
+        last = statuses[-1].values  # the whole run's figures (the simulator's last report)
         steps, late = int(last["steps"]), int(last["late"])
         result.update({"steps": steps, "late": late, "late_share": late / max(1, steps),
-                       "latency_p50_ms": statistics.median(w[0] for w in windows) * 1e3,
-                       "latency_p99_ms": max(w[1] for w in windows) * 1e3,
+                       "latency_p50_ms": float(last["latency_run_p50_s"]) * 1e3,
+                       "latency_p99_ms": float(last["latency_run_p99_s"]) * 1e3,
                        "latency_max_ms": float(last["latency_max_s"]) * 1e3,
                        "watchdog_activations": int(last["watchdog_activations"])})
     return result

@@ -13,7 +13,7 @@ import pytest
 
 from heli_contract.validation import FieldError
 from heli_sim import HeliPlant, PlantConfig, parameter_set, trim
-from heli_sim.latency import LatencyStats
+from heli_sim.latency import RUN_BINS, RUN_LOW_S, RUN_RATIO, LatencyStats, RunHistogram
 from heli_sim.sim_loop import (
     AHEAD,
     DUPLICATE,
@@ -416,11 +416,47 @@ def test_latency_stats_have_bounded_memory() -> None:
     assert stats.max_s == pytest.approx(0.999)
     assert stats.summary()["latency_mean_s"] == pytest.approx(0.4995)
     assert stats.percentile(50) == pytest.approx(0.9495)
+    summary = stats.summary()  # the run's percentiles take every sample, not the window's
+    assert 0.499 <= summary["latency_run_p50_s"] <= 0.499 * RUN_RATIO
+    assert 0.989 <= summary["latency_run_p99_s"] <= 0.989 * RUN_RATIO
     assert math.isnan(LatencyStats(4).max_s)
     empty = LatencyStats(4).summary()
     assert empty["latency_count"] == 0 and math.isnan(empty["latency_p99_s"])  # type: ignore[arg-type]
+    assert math.isnan(empty["latency_run_p99_s"])  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="window"):
         LatencyStats(0)
+
+
+def test_run_percentiles_are_the_exact_ones_to_the_bin_ratio() -> None:
+    """The histogram's percentile is never below the exact order statistic
+    (``inverted_cdf``: the ceil(q n / 100)-th smallest) and above it by at most the bin
+    ratio, over a spread from microseconds to seconds."""
+    rng = np.random.default_rng(7)
+    values = np.concatenate([rng.lognormal(math.log(1.3e-3), 0.4, 5000),
+                             rng.uniform(2e-6, 2.0, 50), [5e-7, 0.0, 150.0]])
+    rng.shuffle(values)
+    run = RunHistogram()
+    for v in values:
+        run.record(float(v))
+    qs = [0.0, 1.0, 50.0, 90.0, 99.0, 99.9, 100.0]
+    exact = np.percentile(values, qs, method="inverted_cdf")
+    for q, got, want in zip(qs, run.percentiles(qs), exact.tolist(), strict=True):
+        assert want * (1 - 1e-12) <= got <= max(want * RUN_RATIO, RUN_LOW_S), (q, got, want)
+    assert run.percentiles([100.0]) == [150.0]  # the largest, not the open last bin's edge
+    assert run.count == values.size
+    with pytest.raises(ValueError, match=r"0\.\.100"):
+        run.percentiles([101.0])
+    assert all(math.isnan(p) for p in RunHistogram().percentiles([50.0, 99.0]))
+
+
+def test_run_histogram_bins_cover_every_latency() -> None:
+    assert RunHistogram.bin_of(0.0) == 0 and RunHistogram.bin_of(math.nan) == 0
+    assert RunHistogram.bin_of(1e6) == RUN_BINS - 1
+    assert RunHistogram.upper_edge(RUN_BINS - 1) == math.inf
+    for seconds in (1.5e-6, 1e-3, 2e-3, 0.37, 99.0):
+        i = RunHistogram.bin_of(seconds)
+        assert RunHistogram.upper_edge(i - 1) < seconds <= RunHistogram.upper_edge(i) * (
+            1 + 1e-12)
 
 
 # -- bounded buffers ---------------------------------------------------------------------

@@ -6,6 +6,7 @@ and processes; every wait bounded; the figures are printed, not asserted."""
 
 from __future__ import annotations
 
+import pytest
 import yaml
 
 #: A short run for the command-line switch: constrained solidary EPSAC, setpoint steps.
@@ -32,15 +33,19 @@ def test_a_real_time_run_of_smoke_completes_and_reports_late_samples_and_latenci
     steps, late, count = int(d["steps"]), int(d["late"]), int(d["latency_count"])
     late_answers = int(d.get("dropped.motor_voltages.late", "0"))
     p50, p99, worst = _numbers(d, "latency_p50_s", "latency_p99_s", "latency_max_s")
+    run_p50, run_p99 = _numbers(d, "latency_run_p50_s", "latency_run_p99_s")
     print(f"\nsmoke in real time: {steps} steps, {late} late ({late_answers} answers after "
           f"their tick), state->command latency p50 {p50 * 1e3:.2f} ms, p99 {p99 * 1e3:.2f}"
-          f" ms, max {worst * 1e3:.2f} ms over {count} samples")
+          f" ms, max {worst * 1e3:.2f} ms over {count} samples (the run's p50 "
+          f"{run_p50 * 1e3:.2f} ms, p99 {run_p99 * 1e3:.2f} ms)")
     assert steps >= 150  # the simulator's last report before the exit: most of 200
     # every tick applied its sample's answer (its latency counted) or was late; an answer
     # that came after its tick is counted too, and one may be on its way
     on_time = steps - late
     assert on_time + late_answers <= count <= on_time + late_answers + 1
     assert 0 < p50 <= p99 <= worst
+    assert 0 < run_p50 <= run_p99 <= worst  # fewer than 1024 samples: the window is the run
+    assert run_p50 == pytest.approx(p50, rel=0.02)
     answered = {s.stamp_ns for s in graph.probe.statuses("epsac")}
     assert len(answered) >= steps - late  # the controller answered every sample it got
 
