@@ -23,7 +23,11 @@ lockstep runs timed "+ listener".
    latency (its last diagnostics: p50 and p99 over the whole run, target p99 <= 2 ms;
    beside them the worst p99 of the run's disjoint windows of 1024 samples), its late
    samples (target 0, at most 1 %), and the CPU of each node process (utime + stime from
-   ``/proc/<pid>/stat`` over the run, as a share of one core).
+   ``/proc/<pid>/stat`` over the run, as a share of one core). Just before it, the
+   middleware alone (``--floor-count`` round trips at 100 Hz between two processes, raw
+   Zenoh and the node runtime, :func:`middleware_floor`): the loop's latency crosses the
+   same two hops, so the ratio says how much of its p99 the loop's own work adds on this
+   host at that moment.
 3. **The highest rate**: the same run, ``--rate-duration`` s each, at Ts = 10, 5, 2 and
    1 ms (the scenario file's ``Ts``, so the simulator's and the controller's ``Ts`` too);
    a rate holds when at most 1 % of its samples are late.
@@ -364,6 +368,21 @@ def realtime_run(graph: Graph, duration: float, Ts: float) -> dict[str, Any]:
             "watchdog": int(last["watchdog_activations"])}
 
 
+def middleware_floor(graph: Graph, count: int) -> dict[str, dict[str, float]]:
+    """Round trips at 100 Hz between this process and a child, through the graph's
+    router: raw Zenoh (zenoh-python's default callbacks, on its dispatch thread) and the
+    node runtime end to end (a JointState each way, the hand-over to the spinning thread
+    on both sides), as ``bench_runtime.py``'s ping-pong measures them. A state->command
+    latency crosses the same two hops and hand-overs, and adds the loop's own work: these
+    are its floor on this host at that moment."""
+    from bench_runtime import _report, run_ours, run_raw
+
+    warmup = max(1, count // 20)
+    return {"raw Zenoh": _report(run_raw("pingpong", count, 100.0, graph.env,
+                                         indirect=True), warmup),
+            "node runtime": _report(run_ours("pingpong", count, 100.0, graph.env), warmup)}
+
+
 def _latency_windows(statuses: list[dict[str, str]]) -> list[tuple[float, float]]:
     """(p50, p99) s of disjoint windows of the simulator's latency (how even the tail is
     over the run, beside the run's own percentiles): a report each time
@@ -394,7 +413,12 @@ def main() -> int:
                         help="s of the 100 Hz real-time run (default 60)")
     parser.add_argument("--rate-duration", type=float, default=10.0,
                         help="s of each run of the rate sweep (default 10)")
+    parser.add_argument("--floor-count", type=int, default=1500,
+                        help="round trips of each middleware floor measurement (default "
+                             "1500, 15 s at 100 Hz)")
     args = parser.parse_args()
+    if args.floor_count < 100:
+        parser.error("--floor-count must be >= 100")
     if args.duration < 5 or args.rate_duration < 2:
         parser.error("--duration must be >= 5 s and --rate-duration >= 2 s")
     os.environ["NODE_RUNTIME"] = "embedded"  # before node_runtime is imported
@@ -431,6 +455,7 @@ def main() -> int:
                   f"{_met(worst[1] >= TARGET_COMPOSED)}; with the listener {worst[3]:.1f}x")
 
         def realtime() -> None:
+            floor = middleware_floor(graph, args.floor_count)
             graph.listen(True)  # the simulator's latency figures come on diagnostics
             r = realtime_run(graph, args.duration, 0.01)
             print(f"{r['steps']} samples at 100 Hz, {r['count']} latencies: state->command "
@@ -440,6 +465,13 @@ def main() -> int:
                   f"({r['late_share'] * 100:.2f} %); watchdog expiries {r['watchdog']}")
             print("CPU per node process (share of one core over the run): "
                   + ", ".join(f"{n} {v * 100:.1f} %" for n, v in r["cpu"].items()))
+            print(f"the middleware alone just before, {args.floor_count} round trips at 100 Hz "
+                  "between two processes (bench_runtime.py's ping-pong): "
+                  + "; ".join(f"{name} p50 {f['median_ms']:.3f} ms, p99 {f['p99_ms']:.3f} ms"
+                              for name, f in floor.items())
+                  + f"; the loop's p99 is {r['p99_ms'] / floor['node runtime']['p99_ms']:.2f}x "
+                  "the node runtime's round trip and "
+                  f"{r['p99_ms'] / floor['raw Zenoh']['p99_ms']:.2f}x raw Zenoh's")
             print(f"p99 latency <= {TARGET_P99_MS:g} ms: {_met(r['p99_ms'] <= TARGET_P99_MS)}; "
                   f"late samples 0 (at most {LATE_LIMIT * 100:g} %): "
                   f"{'met' if r['late'] == 0 else _met(r['late_share'] <= LATE_LIMIT)}"
