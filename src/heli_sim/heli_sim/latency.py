@@ -98,19 +98,22 @@ class LatencyStats:
             raise ValueError(f"window: expected an integer >= 1, got {window!r}")
         self._ring = array("d", bytes(8 * window))
         self.window = window
-        self.count = 0
         self.total_s = 0.0
-        self.max_s = math.nan
-        #: Every latency recorded, binned: the whole run's percentiles.
+        #: Every latency recorded, binned: the whole run's percentiles, count and max.
         self.run = RunHistogram()
+
+    @property
+    def count(self) -> int:
+        return self.run.count
+
+    @property
+    def max_s(self) -> float:
+        return self.run.max_s
 
     def record(self, seconds: float) -> None:
         """Add one latency (s)."""
+        self._ring[self.run.count % self.window] = seconds
         self.run.record(seconds)
-        self._ring[self.count % self.window] = seconds
-        if self.count == 0 or seconds > self.max_s:
-            self.max_s = seconds
-        self.count += 1
         self.total_s += seconds
 
     def recent(self) -> np.ndarray:
