@@ -28,6 +28,11 @@ PIDS=()    # background processes, each its own group
 NAMES=()   # their names, for messages
 LOGS=()    # their log files
 ROUTER_PID=""
+# bash runs a pending trap as soon as `cmd &` returns, before the line that records $!:
+# a signal that arrives during the fork would leave that process unrecorded. So every
+# fork sets FORKING to $! from before it and clears it once $! is recorded; stop_all
+# adopts a $! that differs from FORKING (forked, not yet recorded).
+FORKING=""
 
 say() { echo "$PROG: $*" >&2; }
 free_port() { "$PY" -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'; }
@@ -74,8 +79,10 @@ ensure_router() {
     return 0
   fi
   say "no router answers on $endpoint: starting zenoh_router"
+  FORKING=${!:-none}
   "$PY" -m node_runtime.router --listen "$endpoint" >"$1/zenoh_router.log" 2>&1 &
   ROUTER_PID=$!
+  FORKING=""
   local deadline=$((SECONDS + WAIT_TIMEOUT))
   until grep -q "zenoh_router: ready" "$1/zenoh_router.log" 2>/dev/null; do
     kill -0 "$ROUTER_PID" 2>/dev/null || { tail -n 20 "$1/zenoh_router.log" >&2; die "zenoh_router exited"; }
@@ -89,10 +96,22 @@ ensure_router() {
 start() {
   local name=$1 log=$2
   shift 2
+  FORKING=${!:-none}
   "$@" </dev/null >"$log" 2>&1 &
   PIDS+=("$!")
   NAMES+=("$name")
   LOGS+=("$log")
+  FORKING=""
+}
+
+# adopt_forked: record the process of a fork interrupted before its $! was recorded.
+adopt_forked() {
+  if [ -n "$FORKING" ] && [ "${!:-none}" != "$FORKING" ]; then
+    PIDS+=("$!")
+    NAMES+=("process $!")
+    LOGS+=("")
+  fi
+  FORKING=""
 }
 
 # fail_if_dead [PID]: exit 1 with the last log lines of a node that has exited (PID, a
@@ -156,6 +175,7 @@ wait_line() {
 # stop_all: SIGINT to every started process group, then wait (SIGKILL after 10 s).
 stop_all() {
   local pid deadline
+  adopt_forked
   for pid in "${PIDS[@]}"; do kill -INT -- "-$pid" 2>/dev/null || true; done
   deadline=$((SECONDS + 10))
   for pid in "${PIDS[@]}"; do
