@@ -172,12 +172,13 @@ wait_line() {
   done
 }
 
-# stop_all: SIGINT to every started process group, then wait (SIGKILL after 10 s).
+# stop_all [GRACE]: SIGINT to every started process group, then wait (SIGKILL after GRACE
+# s, default 10).
 stop_all() {
   local pid deadline
   adopt_forked
   for pid in "${PIDS[@]}"; do kill -INT -- "-$pid" 2>/dev/null || true; done
-  deadline=$((SECONDS + 10))
+  deadline=$((SECONDS + ${1:-10}))
   for pid in "${PIDS[@]}"; do
     while kill -0 "$pid" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do sleep 0.05; done
     kill -KILL -- "-$pid" 2>/dev/null || true
@@ -212,21 +213,41 @@ stop_others_then_recorder() {
   stop_all
 }
 
+# stop_router [GRACE]: SIGTERM to the router started here, SIGKILL after GRACE s (10).
 stop_router() {
+  local deadline
   if [ -n "$ROUTER_PID" ]; then
     kill -TERM -- "-$ROUTER_PID" 2>/dev/null || true
+    deadline=$((SECONDS + ${1:-10}))
+    while kill -0 "$ROUTER_PID" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do sleep 0.05; done
+    kill -KILL -- "-$ROUTER_PID" 2>/dev/null || true
     wait "$ROUTER_PID" 2>/dev/null || true
     ROUTER_PID=""
   fi
 }
 
+# The exit trap stops every node (SIGINT, then SIGKILL to what is left after 10 s), then the
+# router, then runs the script's own at_exit if it defines one. A second Ctrl-C or
+# SIGTERM during that stop sends SIGINT again (a nested script escalates in turn) and
+# kills what is left after 3 s, instead of ending the script and orphaning its nodes.
+run_at_exit() { if declare -F at_exit >/dev/null; then at_exit; fi; }
 on_exit() {
   local status=$?
-  trap - EXIT INT TERM
+  trap - EXIT
+  trap on_signal_again INT TERM
   stop_all
   stop_router
+  run_at_exit
   exit "$status"
 }
 on_signal() { say "interrupted: stopping every node"; exit 130; }
+on_signal_again() {
+  trap '' INT TERM
+  say "interrupted again: stopping every node within 3 s"
+  stop_all 3
+  stop_router 3
+  run_at_exit
+  exit 130
+}
 trap on_exit EXIT
 trap on_signal INT TERM

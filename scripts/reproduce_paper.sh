@@ -29,8 +29,7 @@ out=$(cd "$out" && pwd)
 tmp="$out.partial-$$"
 rm -rf "$tmp"
 mkdir -p "$tmp"
-cleanup_partial() { rm -rf "$tmp"; }
-trap 'status=$?; trap - EXIT INT TERM; stop_all; cleanup_partial; exit "$status"' EXIT
+at_exit() { rm -rf "$tmp"; }  # run by graph_lib's exit trap, once every run is stopped
 
 "$PY" -m experiments.graph_plan table-i exp2_constrained "$tmp/scenarios/exp2_constrained_table_i.yaml" >/dev/null
 scenarios=(exp1_lqr_vs_clipping exp2_constrained "$tmp/scenarios/exp2_constrained_table_i.yaml")
