@@ -92,12 +92,13 @@ ensure_router() {
 }
 
 # --- background nodes ----------------------------------------------------------------
-# start NAME LOG CMD...: CMD in the background, its own process group, output to LOG.
+# start NAME LOG CMD...: CMD in the background, its own process group, output to LOG (-:
+# the script's own stdout and stderr).
 start() {
   local name=$1 log=$2
   shift 2
   FORKING=${!:-none}
-  "$@" </dev/null >"$log" 2>&1 &
+  if [ "$log" = - ]; then "$@" </dev/null & else "$@" </dev/null >"$log" 2>&1 & fi
   PIDS+=("$!")
   NAMES+=("$name")
   LOGS+=("$log")
@@ -106,11 +107,7 @@ start() {
 
 # adopt_forked: record the process of a fork interrupted before its $! was recorded.
 adopt_forked() {
-  if [ -n "$FORKING" ] && [ "${!:-none}" != "$FORKING" ]; then
-    PIDS+=("$!")
-    NAMES+=("process $!")
-    LOGS+=("")
-  fi
+  if [ -n "$FORKING" ] && [ "${!:-none}" != "$FORKING" ]; then PIDS+=("$!"); fi
   FORKING=""
 }
 
@@ -123,8 +120,12 @@ fail_if_dead() {
     if ! kill -0 "${PIDS[$i]}" 2>/dev/null; then
       status=0
       wait "${PIDS[$i]}" || status=$?
-      say "${NAMES[$i]} exited (status $status); its last lines (${LOGS[$i]}):"
-      tail -n 15 "${LOGS[$i]}" >&2
+      if [ "${LOGS[$i]}" = - ]; then
+        say "${NAMES[$i]} exited (status $status)"
+      else
+        say "${NAMES[$i]} exited (status $status); its last lines (${LOGS[$i]}):"
+        tail -n 15 "${LOGS[$i]}" >&2
+      fi
       unset "PIDS[$i]"
       exit 1
     fi
@@ -172,6 +173,14 @@ wait_line() {
   done
 }
 
+# reap PID DEADLINE: wait for PID (signalled already) until SECONDS reaches DEADLINE, then
+# SIGKILL to what is left of its process group, and collect its status.
+reap() {
+  while kill -0 "$1" 2>/dev/null && [ "$SECONDS" -lt "$2" ]; do sleep 0.05; done
+  kill -KILL -- "-$1" 2>/dev/null || true
+  wait "$1" 2>/dev/null || true
+}
+
 # stop_all [GRACE]: SIGINT to every started process group, then wait (SIGKILL after GRACE
 # s, default 10).
 stop_all() {
@@ -179,11 +188,7 @@ stop_all() {
   adopt_forked
   for pid in "${PIDS[@]}"; do kill -INT -- "-$pid" 2>/dev/null || true; done
   deadline=$((SECONDS + ${1:-10}))
-  for pid in "${PIDS[@]}"; do
-    while kill -0 "$pid" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do sleep 0.05; done
-    kill -KILL -- "-$pid" 2>/dev/null || true
-    wait "$pid" 2>/dev/null || true
-  done
+  for pid in "${PIDS[@]}"; do reap "$pid" "$deadline"; done
   PIDS=()
   NAMES=()
   LOGS=()
@@ -215,13 +220,9 @@ stop_others_then_recorder() {
 
 # stop_router [GRACE]: SIGTERM to the router started here, SIGKILL after GRACE s (10).
 stop_router() {
-  local deadline
   if [ -n "$ROUTER_PID" ]; then
     kill -TERM -- "-$ROUTER_PID" 2>/dev/null || true
-    deadline=$((SECONDS + ${1:-10}))
-    while kill -0 "$ROUTER_PID" 2>/dev/null && [ "$SECONDS" -lt "$deadline" ]; do sleep 0.05; done
-    kill -KILL -- "-$ROUTER_PID" 2>/dev/null || true
-    wait "$ROUTER_PID" 2>/dev/null || true
+    reap "$ROUTER_PID" $((SECONDS + ${1:-10}))
     ROUTER_PID=""
   fi
 }

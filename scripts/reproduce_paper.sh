@@ -42,19 +42,14 @@ for sc in "${scenarios[@]}"; do
   i=$((i + 1))
   say "[$i/${#scenarios[@]}] ${sc##*/}"
   # progress and a failing node's last lines come on stderr from run_experiment.sh itself
-  port=$(free_port)
-  FORKING=${!:-none}  # see graph_lib.sh: a signal during the fork
-  env -u ZENOH_SESSION_CONFIG_URI "HELI_ROUTER_ENDPOINT=tcp/127.0.0.1:$port" \
-    "ROS_DOMAIN_ID=$(((domain + i) % 230))" \
-    "$graph_root/scripts/run_experiment.sh" "$sc" --lockstep --out "$tmp" --no-report </dev/null &
-  PIDS+=("$!")
-  NAMES+=("${sc##*/}")
-  FORKING=""
+  start "${sc##*/}" - env -u ZENOH_SESSION_CONFIG_URI \
+    "HELI_ROUTER_ENDPOINT=tcp/127.0.0.1:$(free_port)" "ROS_DOMAIN_ID=$(((domain + i) % 230))" \
+    "$graph_root/scripts/run_experiment.sh" "$sc" --lockstep --out "$tmp" --no-report
 done
 for i in "${!PIDS[@]}"; do
   wait "${PIDS[$i]}" || die "${NAMES[$i]} failed (see its lines above)"
 done
-PIDS=() NAMES=()
+PIDS=() NAMES=() LOGS=()
 "$PY" -m experiments.graph_plan metrics "$tmp" --table2 exp2_constrained >/dev/null
 "$PY" -m experiments.cli report "$tmp" >/dev/null
 for item in bags figures metrics.json report.md; do

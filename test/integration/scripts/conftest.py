@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,6 +35,24 @@ def session_pids(sid: int) -> list[int]:
     return pids
 
 
+def kill_session(sid: int) -> None:
+    """SIGKILL to every process of session ``sid`` still alive."""
+    for pid in session_pids(sid):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def processes_left_behind(sid: int) -> list[int]:
+    """The processes of session ``sid`` still alive once its leader has exited (at most
+    10 s for the last ones to end)."""
+    deadline = time.monotonic() + 10
+    while session_pids(sid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return session_pids(sid)
+
+
 @dataclass
 class Scripts:
     """Run ``scripts/NAME`` with an environment of its own."""
@@ -43,9 +62,12 @@ class Scripts:
     started: list[subprocess.Popen[Any]]
 
     def start(self, name: str, *args: str) -> subprocess.Popen[str]:
-        proc = subprocess.Popen([str(self.root / "scripts" / name), *args], env=self.env,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                start_new_session=True)
+        return self.spawn(str(self.root / "scripts" / name), *args)
+
+    def spawn(self, *argv: str) -> subprocess.Popen[str]:
+        """``argv`` in a session of its own (killed whole when the test ends)."""
+        proc = subprocess.Popen(list(argv), env=self.env, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
         self.started.append(proc)
         return proc
 
@@ -78,11 +100,7 @@ def scripts(repo_root: Path, tmp_path: Path) -> Iterator[Scripts]:
         yield hosted
     finally:
         for proc in hosted.started:
-            for pid in session_pids(proc.pid):
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
+            kill_session(proc.pid)
             if proc.poll() is None:
                 proc.wait(10)
 
@@ -91,6 +109,13 @@ def scripts(repo_root: Path, tmp_path: Path) -> Iterator[Scripts]:
 def live_pids() -> Any:
     """``live_pids(sid)``: the processes of a session still alive."""
     return session_pids
+
+
+@pytest.fixture(scope="session")
+def left_behind() -> Any:
+    """``left_behind(sid)``: the processes of a session still alive once its leader has
+    exited (at most 10 s for the last ones to end)."""
+    return processes_left_behind
 
 
 @pytest.fixture(scope="session")
@@ -125,8 +150,7 @@ def both_reproductions(repo_root: Path, tmp_path_factory: pytest.TempPathFactory
     try:
         _, err = graph.communicate(timeout=900)
     finally:
-        for pid in session_pids(graph.pid):
-            os.kill(pid, signal.SIGKILL)
+        kill_session(graph.pid)
     assert graph.returncode == 0, err
     fast = subprocess.run([str(repo_root / "reproduce"), "--in-process", "--quiet", "--out",
                            str(base / "in_process")], env=env, capture_output=True, text=True,

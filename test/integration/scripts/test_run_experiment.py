@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import signal
-import time
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +44,8 @@ def test_a_node_refusing_its_parameter_fails_the_script_with_its_last_lines(
 
 
 def test_sigint_to_the_script_leaves_no_process_behind(scripts: Any, tmp_path: Path,
-                                                       wait_until: Any, live_pids: Any) -> None:
+                                                       wait_until: Any, live_pids: Any,
+                                                       left_behind: Any) -> None:
     out = tmp_path / "stopped"
     proc = scripts.start("run_experiment.sh", "smoke", "--controller", "lqr", "--out",
                          str(out))
@@ -56,7 +56,4 @@ def test_sigint_to_the_script_leaves_no_process_behind(scripts: Any, tmp_path: P
     _, err = proc.communicate(timeout=60)
     assert proc.returncode != 0
     assert "interrupted" in err
-    deadline = time.monotonic() + 10
-    while live_pids(proc.pid) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert live_pids(proc.pid) == []
+    assert left_behind(proc.pid) == []
